@@ -1,0 +1,48 @@
+"""The project's own exception types.
+
+Every error a person can cause (a bad file, a bad setting, a missing device) is raised as one of
+these, with a message that says what is wrong, where, and what to do. Code that parses input
+never lets ``IndexError``, ``KeyError`` or ``ValueError`` escape: it raises one of these instead.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class CloneMotionError(Exception):
+    """Base of every error the game reports to a person."""
+
+
+class FileFormatError(CloneMotionError):
+    """A file could not be read: it names the file, the line (when known) and what was expected."""
+
+    def __init__(self, path: str | Path | None, problem: str, *, line: int | None = None,
+                 hint: str | None = None) -> None:
+        self.path = None if path is None else str(path)
+        self.line = line
+        self.problem = problem
+        self.hint = hint
+        where = self.path or "<data>"
+        if line is not None:
+            where = f"{where}, line {line}"
+        message = f"{where}: {problem}"
+        if hint:
+            message = f"{message} ({hint})"
+        super().__init__(message)
+
+
+class BVHError(FileFormatError):
+    """A BVH motion file is truncated, malformed or inconsistent."""
+
+
+class SkeletonMappingError(CloneMotionError):
+    """A motion's rig could not be mapped onto the game skeleton."""
+
+
+class ConfigError(CloneMotionError):
+    """A setting in config.toml (or given on the command line) is missing, unknown or invalid."""
+
+
+class MotionError(CloneMotionError):
+    """A motion cannot be used as asked (for example resampled to an impossible rate)."""
