@@ -1,0 +1,43 @@
+"""Run every benchmark suite and print its figures (see the package docstring)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from benchmarks import bvh_fk
+from clonemotion.atomicfile import write_atomic
+from clonemotion.corpus import corpus_dir
+from clonemotion.runtime import tune_allocator
+
+SUITES = (bvh_fk,)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks", description=__doc__)
+    parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    parser.add_argument("--corpus", type=Path, help="the corpus folder (default: "
+                        "$CLONEMOTION_CORPUS or ../shared/corpus)")
+    args = parser.parse_args(argv)
+    tune_allocator()  # as the clonemotion command does; the peer runs in the same process
+    corpus = args.corpus or corpus_dir()
+    if corpus is None or not corpus.is_dir():
+        print("benchmarks need the real-data corpus: pass --corpus or set CLONEMOTION_CORPUS",
+              file=sys.stderr)
+        return 2
+    figures = []
+    for suite in SUITES:
+        for figure in suite.run(corpus):
+            print(figure.line(), flush=True)
+            figures.append(figure)
+    if args.json:
+        write_atomic(args.json, json.dumps(
+            [{"name": f.name, "value": f.value, "unit": f.unit} for f in figures], indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

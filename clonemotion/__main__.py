@@ -1,0 +1,5 @@
+import sys
+
+from clonemotion.cli import main
+
+sys.exit(main())

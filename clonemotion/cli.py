@@ -1,0 +1,208 @@
+"""The ``clonemotion`` command: ``clonemotion --help`` lists the subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from clonemotion import __version__
+from clonemotion.config import SETTINGS, config_path, load_config
+from clonemotion.errors import CloneMotionError, ConfigError
+from clonemotion.runtime import tune_allocator
+
+
+def _map_pair(text: str) -> tuple[str, str]:
+    game_joint, separator, source_joint = text.partition("=")
+    if not separator or not game_joint or not source_joint:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not GAME_JOINT=SOURCE_JOINT (e.g. left_hand=L_Wrist)")
+    return game_joint.strip(), source_joint.strip()
+
+
+def _add_motion_reading(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--unit", help="length unit of the file: auto, m, cm, mm, inch, cmu "
+                        "or metres per unit (default: the motion.unit setting)")
+    parser.add_argument("--drop-first-frame", action="store_true",
+                        help="drop frame 0 (the T-pose that CMU BVH conversions add)")
+    parser.add_argument("--rig", default="auto",
+                        help="rig name table to map onto the game skeleton (default: auto)")
+    parser.add_argument("--map", dest="joint_map", action="append", type=_map_pair, default=[],
+                        metavar="GAME=SOURCE",
+                        help="map a game joint to a source joint by name; repeat as needed")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="clonemotion", description="CloneMotion, an arcade dance game: tools for "
+        "operators and developers.")
+    parser.add_argument("--version", action="version", version=f"clonemotion {__version__}")
+    parser.add_argument("--config", help="settings file (default: $CLONEMOTION_CONFIG or "
+                        "./config.toml)")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    motion = commands.add_parser("motion", help="inspect and convert motion files (BVH)")
+    motion_commands = motion.add_subparsers(dest="motion_command", metavar="ACTION",
+                                            required=True)
+    info = motion_commands.add_parser(
+        "info", help="load a BVH, map it onto the game skeleton, print what it holds")
+    info.add_argument("file", type=Path, help="the BVH file")
+    _add_motion_reading(info)
+    info.set_defaults(handler=_motion_info)
+
+    convert = motion_commands.add_parser(
+        "convert", help="write a BVH again: onto the game skeleton, at another frame rate")
+    convert.add_argument("file", type=Path, help="the BVH file to read")
+    convert.add_argument("output", type=Path, help="the BVH file to write")
+    _add_motion_reading(convert)
+    convert.add_argument("--game", action="store_true",
+                         help="write the motion mapped onto the game skeleton")
+    convert.add_argument("--fps", type=float,
+                         help="resample to this frame rate (with --game: default "
+                         "motion.game_fps)")
+    convert.add_argument("--output-unit", default="cm",
+                         help="length unit to write: m, cm, mm, inch, cmu (default: cm)")
+    convert.set_defaults(handler=_motion_convert)
+
+    config = commands.add_parser("config", help="show or check the settings")
+    config_commands = config.add_subparsers(dest="config_command", metavar="ACTION",
+                                            required=True)
+    show = config_commands.add_parser("show", help="print every setting in effect")
+    show.set_defaults(handler=_config_show)
+    check = config_commands.add_parser("check", help="check a settings file")
+    check.add_argument("file", nargs="?", type=Path, help="default: the file that applies")
+    check.set_defaults(handler=_config_check)
+
+    bench = commands.add_parser("bench", help="run the benchmarks (name: value unit lines)")
+    bench.add_argument("--json", type=Path, help="also write the figures to this JSON file")
+    bench.add_argument("--corpus", type=Path, help="the real-data corpus folder (default: "
+                       "$CLONEMOTION_CORPUS or ../shared/corpus)")
+    bench.set_defaults(handler=_bench)
+    return parser
+
+
+def _read(args: argparse.Namespace):
+    from clonemotion.motion import read_bvh
+
+    unit = args.unit if args.unit is not None else args.settings["motion.unit"]
+    try:
+        unit = float(unit)
+    except ValueError:
+        pass
+    return read_bvh(args.file, unit=unit, drop_first_frame=args.drop_first_frame)
+
+
+def _mapped(args: argparse.Namespace, motion):
+    from clonemotion.motion import map_to_game
+
+    rig = dict(args.joint_map) if args.joint_map else args.rig
+    return map_to_game(motion, rig)
+
+
+def _motion_info(args: argparse.Namespace) -> int:
+    from clonemotion.errors import SkeletonMappingError
+
+    bvh = _read(args)
+    motion = bvh.motion
+    skeleton = motion.skeleton
+    ends = int(skeleton.is_end.sum())
+    print(f"file: {args.file}")
+    guessed = " (guessed from the body's size)" if bvh.unit_guessed else ""
+    print(f"unit: {bvh.unit}{guessed}, {bvh.unit_m:.6g} m per unit")
+    dropped = ", frame 0 dropped" if bvh.dropped_first_frame else ""
+    print(f"frames: {motion.frame_count} at {motion.fps:.6g} fps{dropped}")
+    print(f"length: {motion.duration_s:.2f} s")
+    print(f"joints: {skeleton.joint_count - ends} with {sum(map(len, bvh.channels))} channels, "
+          f"{ends} end sites")
+    print("hierarchy:")
+    depth = [0] * skeleton.joint_count
+    for joint in range(skeleton.joint_count):
+        if joint:
+            depth[joint] = depth[skeleton.parents[joint]] + 1
+        channels = " ".join(bvh.channels[joint]) if bvh.channels[joint] else "end site"
+        print(f"  {'  ' * depth[joint]}{skeleton.names[joint]} [{channels}]")
+    try:
+        mapped = _mapped(args, motion)
+    except SkeletonMappingError as error:
+        print(f"game skeleton: not mapped: {error}")
+        return 0
+    game = mapped.motion
+    worst = max(mapped.error_rms_m, key=mapped.error_rms_m.get)
+    print(f"game skeleton: mapped with the {mapped.rig!r} rig; distance from the source "
+          f"joints: largest {mapped.error_max_m * 100:.1f} cm, worst joint {worst} "
+          f"({mapped.error_rms_m[worst] * 100:.1f} cm rms)")
+    if mapped.extended:
+        print(f"  extended along their bones (missing or zero length in the file): "
+              f"{', '.join(mapped.extended)}")
+    heights = game.positions_m[..., 1]
+    print(f"  standing height (top of head): {heights[:, 5].max():.2f} m; "
+          f"pelvis between {heights[:, 0].min():.2f} and {heights[:, 0].max():.2f} m")
+    print("  source joints: " + ", ".join(f"{g}={s}" for g, s in mapped.source_joints.items()))
+    return 0
+
+
+def _motion_convert(args: argparse.Namespace) -> int:
+    from clonemotion.motion import write_bvh
+
+    bvh = _read(args)
+    motion, channels = bvh.motion, bvh.channels
+    if args.game:
+        motion, channels = _mapped(args, motion).motion, None
+    fps = args.fps if args.fps is not None else (args.settings["motion.game_fps"]
+                                                 if args.game else None)
+    if fps is not None:
+        motion = motion.resampled(fps)
+    write_bvh(args.output, motion, unit=args.output_unit, channels=channels)
+    print(f"wrote {args.output}: {motion.frame_count} frames at {motion.fps:.6g} fps, "
+          f"{motion.skeleton.joint_count} joints")
+    return 0
+
+
+def _config_show(args: argparse.Namespace) -> int:
+    source = args.settings.source or "defaults (no config.toml found)"
+    print(f"# settings from {source}")
+    for setting in SETTINGS:
+        print(f"{setting.name} = {args.settings[setting.name]!r}  # {setting.help}")
+    return 0
+
+
+def _config_check(args: argparse.Namespace) -> int:
+    path = args.file if args.file is not None else config_path(args.config)
+    if path is None:
+        print("no settings file applies; the defaults are used")
+        return 0
+    load_config(path)
+    print(f"{path}: ok")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    try:
+        from benchmarks.__main__ import main as bench_main
+    except ImportError:
+        raise ConfigError("the benchmarks are not installed: run `clonemotion bench` from a "
+                          "checkout of the repository, or `python -m benchmarks` there") from None
+    argv = []
+    if args.json:
+        argv += ["--json", str(args.json)]
+    if args.corpus:
+        argv += ["--corpus", str(args.corpus)]
+    return bench_main(argv)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    tune_allocator()
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        if args.command != "config" or args.config_command != "check":
+            args.settings = load_config(args.config)
+        return args.handler(args)
+    except CloneMotionError as error:
+        print(f"clonemotion: error: {error}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

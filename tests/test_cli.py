@@ -1,0 +1,94 @@
+"""The clonemotion command line (clonemotion.cli), run in-process."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from clonemotion.cli import main
+from tests.test_bvh import ARM
+
+
+@pytest.fixture()
+def arm_file(tmp_path):
+    path = tmp_path / "arm.bvh"
+    path.write_text(ARM)
+    return path
+
+
+def test_help_lists_the_subcommands(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"])
+    assert exit_.value.code == 0
+    out = capsys.readouterr().out
+    for command in ("motion", "config", "bench"):
+        assert command in out
+
+
+def test_console_script_module_runs():
+    done = subprocess.run([sys.executable, "-m", "clonemotion", "--version"],
+                          capture_output=True, text=True, check=True)
+    assert done.stdout.startswith("clonemotion ")
+
+
+def test_motion_info_prints_length_rate_and_joints(arm_file, capsys):
+    assert main(["motion", "info", str(arm_file), "--unit", "cm"]) == 0
+    out = capsys.readouterr().out
+    assert "frames: 2 at 30 fps" in out
+    assert "Arm [Xrotation Yrotation Zrotation]" in out
+    assert "game skeleton: not mapped" in out  # an arm is no dancer: said, not a crash
+
+
+def test_motion_info_of_a_broken_file_is_one_clear_line(tmp_path, capsys):
+    broken = tmp_path / "broken.bvh"
+    broken.write_text(ARM.replace("Frames: 2", "Frames: 3"))
+    assert main(["motion", "info", str(broken)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"clonemotion: error: {broken}, line 20: ")
+    assert err.count("\n") == 1
+
+
+def test_bad_settings_file_stops_the_command(tmp_path, arm_file, capsys):
+    settings = tmp_path / "bad.toml"
+    settings.write_text("[motion]\nunit = 'furlong'\n")
+    assert main(["--config", str(settings), "motion", "info", str(arm_file)]) == 1
+    assert "motion.unit" in capsys.readouterr().err
+    assert main(["config", "check", str(settings)]) == 1
+
+
+def test_config_show_prints_every_setting(capsys):
+    assert main(["config", "show"]) == 0
+    out = capsys.readouterr().out
+    assert "motion.unit = 'auto'" in out and "motion.game_fps = 60" in out
+
+
+def test_map_option_must_be_a_pair(arm_file):
+    with pytest.raises(SystemExit):
+        main(["motion", "info", str(arm_file), "--map", "left_hand"])
+
+
+def test_motion_info_of_the_bundled_wave_maps_onto_the_game_skeleton(capsys):
+    from pathlib import Path
+
+    wave = Path(__file__).resolve().parents[1] / "assets" / "motions" / "wave.bvh"
+    assert main(["motion", "info", str(wave)]) == 0
+    out = capsys.readouterr().out
+    assert "frames: 121 at 30 fps" in out and "length: 4.00 s" in out
+    assert "mapped with the 'game' rig" in out
+    assert "standing height (top of head): 1.7" in out
+
+
+def test_motion_convert_writes_the_game_skeleton_at_the_game_rate(tmp_path, capsys):
+    from clonemotion.motion import RIGS, read_bvh, write_bvh
+    from tests.test_rigs import dancing, renamed
+
+    source = tmp_path / "cmu_style.bvh"
+    write_bvh(source, renamed(dancing(frames=31), RIGS["cmu"]))
+    output = tmp_path / "game.bvh"
+    assert main(["motion", "convert", str(source), str(output), "--game", "--unit", "cm"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    converted = read_bvh(output, unit="cm").motion
+    assert converted.fps == 60.0 and converted.frame_count == 61
+    assert "left_foot_end" in converted.skeleton.names
