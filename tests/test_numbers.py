@@ -211,6 +211,18 @@ def test_first_of_several_bad_tokens_is_reported():
     assert_invalid(b"1 1e 0.3000000000000000x4", 2, b"1e")
 
 
+@pytest.mark.parametrize("bad", [b"0.3000000000000000x4", b"1.2.3.4.5.6.7.8.9.10", b"1e5e5e5e5e5e5e5e5",
+                                 b"1_000_000_000_000_000", b"-Infinity-Infinity", b"+nan000000000000000",
+                                 b"12345678901234567890-", b"--123456789012345678"])
+@pytest.mark.parametrize("many", [False, True])
+def test_invalid_long_tokens(bad, many):
+    """Tokens over 16 bytes are checked apart from the others, one way when they are few and
+    another when they are most of the data (as in files written with repr())."""
+    before = b" ".join([b"0.30000000000000004", b"-1.2345678901234567e-300"] * (50 if many else 1))
+    before += b"\n"
+    assert_invalid(before + bad + b" 1 2.5 " + bad, len(before), bad)
+
+
 def test_invalid_error_carries_offset_and_token():
     with pytest.raises(InvalidNumber) as caught:
         parse_numbers(b"1.0 2.0\r\n3.0 4,0\r\n")
@@ -291,7 +303,7 @@ def test_scratch_memory_kept_between_calls_is_bounded():
 def test_large_input_in_several_chunks():
     rng = np.random.default_rng(7)
     values = rng.normal(0, 100, 400_000)
-    text = "\n".join(" ".join("%.6g" % v for v in row) for row in values.reshape(-1, 50))
+    text = "\n".join(" ".join(f"{v:.6g}" for v in row) for row in values.reshape(-1, 50))
     data = text.encode()
     assert len(data) > 2 * numbers._CHUNK
     got = parse_numbers(data)
@@ -342,7 +354,7 @@ def test_plus_signs_anywhere_in_the_chunk():
 
 def _motion_body(path) -> bytes:
     data = path.read_bytes()
-    at = re.search(rb"^Frame Time[^\n]*\n", data, re.M)
+    at = re.search(rb"^Frame Time[^\n]*\n", data, re.MULTILINE)
     assert at is not None, f"{path.name} has no 'Frame Time' line"
     return data[at.end():]
 

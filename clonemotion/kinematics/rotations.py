@@ -127,20 +127,22 @@ def swing_quats(from_dirs: np.ndarray, to_dirs: np.ndarray) -> np.ndarray:
                                np.asarray(to_dirs, dtype=np.float64))
     shape = a.shape[:-1]
     a, b = a.reshape(-1, 3), b.reshape(-1, 3)
-    norm_a = np.linalg.norm(a, axis=-1)
-    norm_b = np.linalg.norm(b, axis=-1)
-    quats = np.concatenate((np.cross(a, b), (norm_a * norm_b + np.einsum("fi,fi->f", a, b))
-                            [:, None]), axis=1)
+    norm_a = np.linalg.norm(a, axis=1)
+    norm_b = np.linalg.norm(b, axis=1)
+    degenerate = (norm_a == 0) | (norm_b == 0) | ~np.isfinite(norm_a * norm_b)
+    safe = ~degenerate
+    a = np.where(safe[:, None], a / np.where(safe, norm_a, 1.0)[:, None], [1.0, 0.0, 0.0])
+    b = np.where(safe[:, None], b / np.where(safe, norm_b, 1.0)[:, None], [1.0, 0.0, 0.0])
+    quats = np.concatenate((np.cross(a, b), (1.0 + np.einsum("fi,fi->f", a, b))[:, None]),
+                           axis=1)
     length = np.linalg.norm(quats, axis=1)
-    scale = np.maximum(norm_a * norm_b, 1e-300)
-    opposite = (length <= 1e-9 * scale) & (norm_a > 0) & (norm_b > 0)
+    opposite = length <= 1e-9
     if np.any(opposite):
         a_opp = a[opposite]
         helper = np.where((np.abs(a_opp[:, 0]) < 0.9)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
         axis = np.cross(a_opp, helper)
         quats[opposite] = np.concatenate((axis, np.zeros((len(axis), 1))), axis=1)
         length = np.linalg.norm(quats, axis=1)
-    degenerate = (norm_a == 0) | (norm_b == 0)
     quats[degenerate] = (0.0, 0.0, 0.0, 1.0)
     length[degenerate] = 1.0
     return (quats / length[:, None]).reshape(shape + (4,))

@@ -65,6 +65,7 @@ _SCRATCH_PER_BYTE = 28  # scratch bytes a chunk needs per byte of it, for typica
 
 _TOKEN_RE = re.compile(rb"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _WS_RE = re.compile(rb"[ \t\r\n]")
+_NUMBER_BYTES = b"0123456789.+-eE"
 
 
 class InvalidNumber(Exception):
@@ -251,6 +252,19 @@ class _Work(threading.local):
 _WORK = _Work()
 
 
+def _popcount_swar(x: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Bits set in each uint32 (for numpy < 2, which has no bitwise_count)."""
+    t = x - ((x >> 1) & 0x55555555)
+    t = (t & 0x33333333) + ((t >> 2) & 0x33333333)
+    t = (t + (t >> 4)) & 0x0F0F0F0F
+    t = (t * 0x01010101) >> 24
+    np.copyto(out, t, casting="unsafe")
+    return out
+
+
+_popcount = getattr(np, "bitwise_count", _popcount_swar)
+
+
 def _swar8(v: np.ndarray) -> np.ndarray:
     """In place: eight digit values (0-9), one per byte, most significant in the lowest byte,
     become the number they spell (three multiply-shift steps: pairs, quads, all eight)."""
@@ -435,9 +449,9 @@ def _parse_chunk(wk: _Work, a: np.ndarray, base: int, has_e: bool, has_plus: boo
     mst = wk.get("mst", T, _IP)  # where the window starts
     np.invert(Pm1, out=t1)
     np.bitwise_and(t1, Mr, out=t1)
-    np.bitwise_count(t1, out=c)
-    np.bitwise_count(md, out=nm)
-    np.bitwise_count(Mr, out=mst)
+    _popcount(t1, out=c)
+    _popcount(md, out=nm)
+    _popcount(Mr, out=mst)
     np.add(mst, s, out=mst)
     np.subtract(mst, 8, out=mst)
     words = a.view(_U64)
@@ -472,11 +486,19 @@ def _parse_chunk(wk: _Work, a: np.ndarray, base: int, has_e: bool, has_plus: boo
         _exponents(wk, words, s, full, xd, E, di, fm, f, slow)
     if slow:
         idx = np.unique(np.concatenate(slow)) if len(slow) > 1 else slow[0]
-        for i in idx.tolist():
-            tok = _token_at(a, int(s[i]))
-            if _TOKEN_RE.fullmatch(tok) is None:
-                _raise_first(a, base, s, long_, bad, md, E, xd)
-            f[i] = float(tok)
+        if 8 * idx.size > T and not ctl:  # many: bytes.split() splits exactly as above here
+            every = a.tobytes().split()
+            tokens = [every[i] for i in idx.tolist()]
+        else:
+            tokens = [_token_at(a, st) for st in np.take(s, idx).tolist()]
+        # Only long tokens are unchecked. Made of these bytes, a token is in the grammar
+        # exactly when float() takes it (float's extras need letters or '_': inf, nan, 1_0).
+        try:
+            if b"".join(tokens).translate(None, _NUMBER_BYTES):
+                raise ValueError
+            f[idx] = np.fromiter(map(float, tokens), _F64, len(tokens))
+        except ValueError:
+            _raise_first(a, base, s, long_, bad, md, E, xd)
 
 
 def _wide(wk: _Work, a: np.ndarray, words: np.ndarray, c: np.ndarray, nm: np.ndarray,
@@ -542,8 +564,8 @@ def _exponents(wk: _Work, words: np.ndarray, s: np.ndarray, full: np.ndarray, xd
     if not ie.size:
         return
     k = ie.size
-    ne = np.bitwise_count(_gather(wk, "exd", xd, ie), out=wk.get("ene", k, _IP))
-    end = np.bitwise_count(_gather(wk, "efull", full, ie), out=wk.get("eend", k, _IP))
+    ne = _popcount(_gather(wk, "exd", xd, ie), out=wk.get("ene", k, _IP))
+    end = _popcount(_gather(wk, "efull", full, ie), out=wk.get("eend", k, _IP))
     np.add(end, _gather(wk, "es", s, ie), out=end)
     np.subtract(end, 8, out=end)
     ve = _window(wk, words, end, wk.get("eve", k, _U64))  # the 8 bytes ending the token
@@ -576,9 +598,8 @@ def _exponents(wk: _Work, words: np.ndarray, s: np.ndarray, full: np.ndarray, xd
 
 
 def _token_at(a: np.ndarray, st: int) -> bytes:
-    rest = a[st:].tobytes()
-    m = _WS_RE.search(rest)
-    return rest if m is None else rest[:m.start()]
+    """The token that starts at a[st] (a ends in padding whitespace; re reads `a` in place)."""
+    return a[st:_WS_RE.search(a, st).start()].tobytes()
 
 
 def _raise_first(a: np.ndarray, base: int, s: np.ndarray, long_: np.ndarray | None,
