@@ -9,6 +9,7 @@ Figures per file (``<file>`` is the corpus file name without ``.bvh``):
   BVH load (with its conversion to quaternions) and its matrix FK on the same file;
 - ``parse_plus_fk_vs_pymotion_fk.<file>``: pymotion FK time / our parse + FK time (the goal is
   ≥ 1 x: our whole load and FK no slower than their FK alone);
+- ``parse_plus_fk_vs_pymotion_load_plus_fk.<file>``: the same for the whole job on both sides;
 - ``fk_vs_pymotion_max_difference.<file>``: largest distance between the two FKs' joints, mm;
 - ``game_mapping.<file>``, ``game_mapping_error_max.<file>``: mapping onto the game skeleton.
 
@@ -78,11 +79,13 @@ def _pymotion(path: Path, drop: bool, ours_positions: np.ndarray, ours_both_s: f
         return peer.get_data()
 
     load_s = best_time_s(load, repeats=3)
-    rotations, local_positions, parents, offsets, _, _ = load()
+    rotations, local_positions, parents, _, _, _ = load()
     root = local_positions[:, 0, :]
-    fk_s = best_time_s(lambda: fk(rotations, root, offsets, parents))
+    # The per-frame local positions, not the rest offsets, as offsets: the call its README
+    # shows ignores translation channels on non-root joints (every joint of Bandai Namco's).
+    fk_s = best_time_s(lambda: fk(rotations, root, local_positions, parents))
     frames = len(rotations)
-    peer_positions, _ = fk(rotations, root, offsets, parents)
+    peer_positions, _ = fk(rotations, root, local_positions, parents)
     if drop:
         peer_positions = peer_positions[1:]
     difference_mm = np.linalg.norm(peer_positions * unit_m - ours_positions[:, joint_rows],
@@ -92,6 +95,8 @@ def _pymotion(path: Path, drop: bool, ours_positions: np.ndarray, ours_both_s: f
         Figure(f"pymotion_fk_per_frame.{key}", fk_s / frames * 1e6, "us"),
         Figure(f"pymotion_fk.{key}", fk_s * 1e3, "ms"),
         Figure(f"parse_plus_fk_vs_pymotion_fk.{key}", fk_s / ours_both_s, "x"),
+        Figure(f"parse_plus_fk_vs_pymotion_load_plus_fk.{key}", (load_s + fk_s) / ours_both_s,
+               "x"),
         Figure(f"fk_vs_pymotion_max_difference.{key}", difference_mm, "mm"),
     ]
 
