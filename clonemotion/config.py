@@ -49,6 +49,12 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("motion", "game_fps", int, 60,
             "Frame rate, in frames per second, that motions on the game skeleton are "
             "resampled to.", _between(10, 240)),
+    Setting("songs", "folder", str, "songs",
+            "Folder that holds the song packages and songlist.toml; a relative path is taken "
+            "from the folder of this settings file."),
+    Setting("songs", "max_file_mb", int, 50,
+            "Largest file, in MB, that `songs add` copies from removable media.",
+            _between(1, 2000)),
 )
 
 
@@ -64,6 +70,14 @@ class Config:
 
     def items(self) -> list[tuple[str, Any]]:
         return sorted(self._values.items())
+
+    def path(self, name: str) -> Path:
+        """A path setting, relative paths taken from the settings file's folder (or the
+        current folder when only defaults apply)."""
+        value = Path(self[name]).expanduser()
+        if value.is_absolute():
+            return value
+        return (Path(self.source).parent if self.source else Path.cwd()) / value
 
 
 def defaults() -> Config:

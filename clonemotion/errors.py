@@ -46,3 +46,11 @@ class ConfigError(CloneMotionError):
 
 class MotionError(CloneMotionError):
     """A motion cannot be used as asked (for example resampled to an impossible rate)."""
+
+
+class SongError(FileFormatError):
+    """A song package (``song.toml`` and its files) or the song list is invalid."""
+
+
+class SongWarning(UserWarning):
+    """Something in a song package that is allowed but probably a mistake (an unknown key)."""
