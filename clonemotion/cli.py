@@ -75,6 +75,45 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("file", nargs="?", type=Path, help="default: the file that applies")
     check.set_defaults(handler=_config_check)
 
+    songs = commands.add_parser("songs", help="the song library: list, check, add, import")
+    songs.add_argument("--folder", type=Path,
+                       help="the songs folder (default: the songs.folder setting)")
+    song_commands = songs.add_subparsers(dest="songs_command", metavar="ACTION", required=True)
+    song_commands.add_parser("list", help="the songs the cabinet offers, in order").set_defaults(
+        handler=_songs_list)
+    show_song = song_commands.add_parser("show", help="everything about one song")
+    show_song.add_argument("id")
+    show_song.set_defaults(handler=_songs_show)
+    add = song_commands.add_parser("add", help="copy a song folder (e.g. from a USB stick) "
+                                   "into the library and list it")
+    add.add_argument("path", type=Path)
+    add.set_defaults(handler=_songs_add)
+    for name, handler, text in (("remove", _songs_remove, "take a song off the list and "
+                                 "delete its folder"),
+                                ("enable", _songs_enable, "offer a listed song"),
+                                ("disable", _songs_disable, "keep a song but stop offering it")):
+        action = song_commands.add_parser(name, help=text)
+        action.add_argument("id")
+        action.set_defaults(handler=handler)
+    move = song_commands.add_parser("move", help="move a song to a place in the list (1 = "
+                                    "first)")
+    move.add_argument("id")
+    move.add_argument("position", type=int)
+    move.set_defaults(handler=_songs_move)
+    song_commands.add_parser("check", help="check every song; exits 1 on any error"
+                             ).set_defaults(handler=_songs_check)
+    imported = song_commands.add_parser("import-bvh", help="turn any BVH into a song package")
+    imported.add_argument("file", type=Path)
+    imported.add_argument("--title", required=True)
+    imported.add_argument("--artist", default="unknown")
+    imported.add_argument("--music", type=Path, help="music file (default: a click track)")
+    imported.add_argument("--bpm", type=float, help="tempo (default: found in the motion)")
+    imported.add_argument("--id", dest="song_id", help="song id (default: from the title)")
+    imported.add_argument("--unit", help="length unit of the BVH (default: motion.unit)")
+    imported.add_argument("--drop-first-frame", action="store_true",
+                          help="drop frame 0 (the T-pose of CMU conversions)")
+    imported.set_defaults(handler=_songs_import)
+
     bench = commands.add_parser("bench", help="run the benchmarks (name: value unit lines)")
     bench.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     bench.add_argument("--corpus", type=Path, help="the real-data corpus folder (default: "
@@ -87,11 +126,15 @@ def _read(args: argparse.Namespace):
     from clonemotion.motion import read_bvh
 
     unit = args.unit if args.unit is not None else args.settings["motion.unit"]
+    return read_bvh(args.file, unit=_number_or_name(unit),
+                    drop_first_frame=args.drop_first_frame)
+
+
+def _number_or_name(unit: str) -> str | float:
     try:
-        unit = float(unit)
+        return float(unit)
     except ValueError:
-        pass
-    return read_bvh(args.file, unit=unit, drop_first_frame=args.drop_first_frame)
+        return unit
 
 
 def _mapped(args: argparse.Namespace, motion):
@@ -175,6 +218,119 @@ def _config_check(args: argparse.Namespace) -> int:
         return 0
     load_config(path)
     print(f"{path}: ok")
+    return 0
+
+
+def _songs_folder(args: argparse.Namespace) -> Path:
+    return args.folder if args.folder is not None else args.settings.path("songs.folder")
+
+
+def _progress(message: str) -> None:
+    print(f"  {message}", file=sys.stderr, flush=True)
+
+
+def _songs_list(args: argparse.Namespace) -> int:
+    from clonemotion.songs import SongList, load_song
+
+    folder = _songs_folder(args)
+    songs = SongList.load(folder)
+    if not songs.entries:
+        print(f"no songs listed in {songs.path}")
+    for number, entry in enumerate(songs.entries, start=1):
+        try:
+            song = load_song(folder / entry.id, check_media=False)
+            about = f"{song.title} — {song.artist}, {song.bpm:g} bpm, difficulty {song.difficulty}"
+        except CloneMotionError as error:
+            about = f"BROKEN: {error}"
+        state = "" if entry.enabled else "  (disabled)"
+        print(f"{number:2d}. {entry.id}: {about}{state}")
+    return 0
+
+
+def _songs_show(args: argparse.Namespace) -> int:
+    from clonemotion.songs import load_song
+
+    song = load_song(_songs_folder(args) / args.id)
+    print(f"{song.id}: {song.title} — {song.artist}")
+    print(f"  tempo {song.bpm:g} bpm, difficulty {song.difficulty}, motion starts at "
+          f"{song.offset_s:g} s of music")
+    print(f"  music {song.music_file.name} ({song.music_duration_s:.1f} s), motion "
+          f"{song.motion_file.name} ({song.motion_duration_s:.1f} s)")
+    print(f"  preview {song.preview_start_s:g} s for {song.preview_length_s:g} s")
+    for part in ("music", "choreography"):
+        print(f"  {part}: {song.credits[part]} (licence: {song.licence[part]})")
+    for label in song.labels:
+        print(f"  move {label.name!r}: {label.start_s:g}–{label.end_s:g} s")
+    for note in song.warnings:
+        print(f"  warning: {note}")
+    return 0
+
+
+def _songs_add(args: argparse.Namespace) -> int:
+    from clonemotion.songs.operator import add_song
+
+    song = add_song(args.path, _songs_folder(args),
+                    max_file_mb=args.settings["songs.max_file_mb"], progress=_progress)
+    print(f"added {song.id}: {song.title}")
+    return 0
+
+
+def _edit_list(args: argparse.Namespace, edit) -> int:
+    from clonemotion.songs import SongList
+
+    songs = SongList.load(_songs_folder(args))
+    edit(songs)
+    songs.save()
+    return 0
+
+
+def _songs_remove(args: argparse.Namespace) -> int:
+    from clonemotion.songs.operator import remove_song
+
+    remove_song(_songs_folder(args), args.id)
+    print(f"removed {args.id}")
+    return 0
+
+
+def _songs_enable(args: argparse.Namespace) -> int:
+    return _edit_list(args, lambda songs: songs.set_enabled(args.id, True))
+
+
+def _songs_disable(args: argparse.Namespace) -> int:
+    return _edit_list(args, lambda songs: songs.set_enabled(args.id, False))
+
+
+def _songs_move(args: argparse.Namespace) -> int:
+    return _edit_list(args, lambda songs: songs.move(args.id, args.position))
+
+
+def _songs_check(args: argparse.Namespace) -> int:
+    from clonemotion.songs.operator import check_songs
+
+    results = check_songs(_songs_folder(args), progress=_progress)
+    for result in results:
+        if result.error:
+            print(f"{result.song_id}: ERROR {result.error}")
+        else:
+            warned = f" ({len(result.song.warnings)} warnings)" if result.song.warnings else ""
+            print(f"{result.song_id}: ok{warned}")
+            for note in result.song.warnings:
+                print(f"  warning: {note}")
+    failed = sum(1 for r in results if r.error)
+    print(f"{len(results) - failed} songs ok, {failed} with errors")
+    return 1 if failed else 0
+
+
+def _songs_import(args: argparse.Namespace) -> int:
+    from clonemotion.songs.operator import import_bvh
+
+    unit = args.unit if args.unit is not None else args.settings["motion.unit"]
+    song = import_bvh(args.file, _songs_folder(args), title=args.title, music=args.music,
+                      bpm=args.bpm, song_id=args.song_id, artist=args.artist,
+                      unit=_number_or_name(unit), drop_first_frame=args.drop_first_frame,
+                      fps=args.settings["motion.game_fps"], progress=_progress)
+    print(f"imported {song.id}: {song.title}, {song.bpm:.1f} bpm, "
+          f"{song.motion_duration_s:.1f} s")
     return 0
 
 

@@ -1,0 +1,238 @@
+"""What the operator does with songs: check them, add them from removable media, turn any BVH
+into a playable song. Each step validates before it changes anything, and a song folder appears
+in the library whole or not at all."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomlkit
+from scipy.signal import find_peaks
+
+from clonemotion.atomicfile import write_atomic
+from clonemotion.errors import CloneMotionError, SongError
+from clonemotion.kinematics import GAME_JOINTS
+from clonemotion.motion import Motion, map_to_game, read_bvh, write_bvh
+from clonemotion.songs.library import SongList
+from clonemotion.songs.package import SONG_FILE, SONG_ID, Song, load_song
+
+Progress = Callable[[str], None]
+_MAX_FILES = 64
+
+
+def _quiet(_: str) -> None:
+    pass
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    song_id: str
+    song: Song | None
+    error: str | None
+
+
+def check_songs(folder: Path, progress: Progress = _quiet) -> list[CheckResult]:
+    """Every song in the list and every song folder, fully checked (motion and music too)."""
+    listed = SongList.load(folder)
+    ids = list(listed.ids())
+    ids += sorted(p.name for p in folder.iterdir()
+                  if (p / SONG_FILE).is_file() and p.name not in ids)
+    results = []
+    for number, song_id in enumerate(ids, start=1):
+        progress(f"checking {song_id} ({number}/{len(ids)})")
+        try:
+            results.append(CheckResult(song_id, load_song(folder / song_id), None))
+        except CloneMotionError as error:
+            results.append(CheckResult(song_id, None, str(error)))
+    return results
+
+
+def add_song(source: Path, folder: Path, *, max_file_mb: int,
+             progress: Progress = _quiet) -> Song:
+    """Copy a song folder (from a USB stick, say) into the library and list it.
+
+    Refused, each with its own message: a folder that is not a song id, one already in the
+    library, links that point outside the song's folder, files over ``max_file_mb``, more than
+    64 files, and anything :func:`load_song` refuses (music that does not decode included).
+    """
+    source = Path(source)
+    if not (source / SONG_FILE).is_file():
+        raise SongError(source, f"is not a song folder (it has no {SONG_FILE})")
+    song_id = source.resolve().name
+    if not SONG_ID.match(song_id):
+        raise SongError(source, f"the folder name {song_id!r} is not a song id",
+                        hint="rename it with lower-case letters, digits and '-'")
+    target = folder / song_id
+    if target.exists():
+        raise SongError(target, "a song with this id is already in the library",
+                        hint="remove it first with `clonemotion songs remove`")
+    songs = SongList.load(folder)
+    files = _files_to_copy(source, max_file_mb * 1024 * 1024)
+    staging = Path(tempfile.mkdtemp(prefix=".incoming-", dir=folder))
+    try:
+        staged = staging / song_id
+        for number, (relative, real) in enumerate(files, start=1):
+            progress(f"copying {relative} ({number}/{len(files)})")
+            destination = staged / relative
+            destination.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(real, destination)
+        progress("checking the song")
+        load_song(staged)
+        os.replace(staged, target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    songs.add(song_id)
+    songs.save()
+    return load_song(target)
+
+
+def _files_to_copy(source: Path, max_bytes: int) -> list[tuple[Path, Path]]:
+    root = source.resolve()
+    files = []
+    for directory, subfolders, names in os.walk(source):
+        for name in names + [s for s in subfolders if (Path(directory) / s).is_symlink()]:
+            path = Path(directory) / name
+            relative = path.relative_to(source)
+            real = path.resolve()
+            if root not in real.parents:
+                raise SongError(path, "is a link that points outside the song folder "
+                                f"(to {real}); it is not copied",
+                                hint="copy the file itself into the folder")
+            if real.is_dir():
+                raise SongError(path, "links to folders are not copied")
+            size = real.stat().st_size
+            if size > max_bytes:
+                raise SongError(path, f"is {size / 1e6:.1f} MB, more than the "
+                                f"{max_bytes / 1e6:.0f} MB a song file may have",
+                                hint="raise songs.max_file_mb in config.toml if it is right")
+            files.append((relative, real))
+            if len(files) > _MAX_FILES:
+                raise SongError(source, f"holds more than {_MAX_FILES} files; a song needs "
+                                "song.toml, its motion and its music")
+    return files
+
+
+def remove_song(folder: Path, song_id: str) -> None:
+    """Take a song off the list and delete its folder."""
+    songs = SongList.load(folder)
+    songs.remove(song_id)
+    songs.save()
+    target = folder / song_id
+    if target.is_dir():
+        shutil.rmtree(target)
+
+
+def detect_tempo_bpm(motion: Motion, low_bpm: float = 70.0, high_bpm: float = 180.0) -> float:
+    """The dance's tempo from how its hands, feet and head speed up and slow down.
+
+    Dancers move with the beat: the summed speed of the end points repeats every beat (or two),
+    so the strongest autocorrelation peak between the two tempo limits is the beat period.
+    """
+    mapped = map_to_game(motion).motion
+    ends = [GAME_JOINTS.index(j) for j in ("left_hand", "right_hand", "left_foot",
+                                            "right_foot", "head")]
+    speed = np.linalg.norm(np.diff(mapped.positions_m[:, ends], axis=0), axis=-1).sum(axis=1)
+    speed = speed - speed.mean()
+    if len(speed) < 4 or not np.any(speed):
+        raise SongError(None, "the motion is too short or too still to find its tempo",
+                        hint="give the tempo with --bpm")
+    correlation = np.correlate(speed, speed, mode="full")[len(speed) - 1:]
+    shortest = max(1, int(motion.fps * 60.0 / high_bpm))
+    longest = min(len(correlation) - 1, int(np.ceil(motion.fps * 60.0 / low_bpm)))
+    window = correlation[: longest + 1]
+    peaks, _ = find_peaks(window)
+    peaks = peaks[peaks >= shortest]
+    if len(peaks) == 0:
+        raise SongError(None, "no steady beat found in the motion", hint="give it with --bpm")
+    best = peaks[np.argmax(window[peaks])]
+    if 0 < best < len(window) - 1:  # parabolic interpolation around the peak
+        left, middle, right = window[best - 1: best + 2]
+        denominator = left - 2 * middle + right
+        best = best + (0.5 * (left - right) / denominator if denominator else 0.0)
+    return float(60.0 * motion.fps / best)
+
+
+def slug(title: str) -> str:
+    """A song id from a title: "Chicken Dance!" → "chicken-dance"."""
+    text = re.sub(r"[^a-z0-9]+", "-", title.lower()).strip("-")[:63].strip("-")
+    return text or "song"
+
+
+def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None = None,
+               bpm: float | None = None, song_id: str | None = None, artist: str = "unknown",
+               unit: str | float = "auto", drop_first_frame: bool = False, fps: float = 60.0,
+               progress: Progress = _quiet) -> Song:
+    """Turn a BVH into a song package in the library and list it.
+
+    The rig is mapped onto the game skeleton and resampled to ``fps``; without music a click
+    track at the given (or detected) tempo makes the song playable.
+    """
+    from clonemotion.songs.synth import click_track, write_ogg
+
+    song_id = song_id or slug(title)
+    if not SONG_ID.match(song_id):
+        raise SongError(None, f"{song_id!r} is not a song id",
+                        hint="use lower-case letters, digits and '-' with --id")
+    target = folder / song_id
+    if target.exists():
+        raise SongError(target, "a song with this id is already in the library",
+                        hint="choose another with --id")
+    songs = SongList.load(folder)
+    progress(f"reading {bvh_path}")
+    source = read_bvh(bvh_path, unit=unit, drop_first_frame=drop_first_frame).motion
+    progress("mapping onto the game skeleton")
+    motion = map_to_game(source).motion.resampled(fps)
+    if bpm is None:
+        bpm = detect_tempo_bpm(source)
+        progress(f"tempo found: {bpm:.1f} beats per minute")
+    if not 20 <= bpm <= 400:
+        raise SongError(None, f"a tempo of {bpm:g} beats per minute is not plausible",
+                        hint="give it with --bpm")
+    staging = Path(tempfile.mkdtemp(prefix=".incoming-", dir=folder))
+    try:
+        staged = staging / song_id
+        staged.mkdir()
+        write_bvh(staged / "motion.bvh", motion)
+        if music is None:
+            progress("writing a click track")
+            rate = 44100
+            write_ogg(staged / "music.ogg", click_track(bpm, motion.duration_s + 2.0, rate), rate)
+            music_name, music_credit = "music.ogg", "click track made by CloneMotion"
+        else:
+            music_name = "music" + Path(music).suffix.lower()
+            try:
+                shutil.copyfile(music, staged / music_name)
+            except OSError as error:
+                raise SongError(music, f"cannot be copied: {error.strerror}") from None
+            music_credit = f"from {Path(music).name}"
+        length_s = motion.duration_s
+        document = tomlkit.document()
+        document.add(tomlkit.comment(f"Made by `clonemotion songs import-bvh` from "
+                                     f"{Path(bvh_path).name}."))
+        for key, value in (("title", title), ("artist", artist), ("bpm", float(bpm)),
+                           ("offset_s", 0.0), ("difficulty", 3), ("music", music_name),
+                           ("motion", "motion.bvh"),
+                           ("preview_start_s", round(min(10.0, length_s / 4), 2)),
+                           ("preview_length_s", round(max(1.0, min(12.0, length_s / 2)), 2))):
+            document[key] = value
+        document["credits"] = {"music": music_credit,
+                               "choreography": f"from {Path(bvh_path).name}"}
+        document["licence"] = {"music": "check before public use",
+                               "choreography": "check before public use"}
+        document["motion_options"] = {"unit": "cm"}
+        write_atomic(staged / SONG_FILE, tomlkit.dumps(document))
+        progress("checking the song")
+        load_song(staged)
+        os.replace(staged, target)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    songs.add(song_id)
+    songs.save()
+    return load_song(target)

@@ -1,0 +1,140 @@
+"""The operator's song commands: check, add from removable media, remove, import a BVH."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from clonemotion.cli import main
+from clonemotion.errors import SongError
+from clonemotion.motion import Motion
+from clonemotion.songs import SongList
+from clonemotion.songs.operator import add_song, check_songs, detect_tempo_bpm, remove_song, slug
+from tests.songs_fixtures import make_song
+
+
+@pytest.fixture()
+def library(tmp_path):
+    folder = tmp_path / "songs"
+    folder.mkdir()
+    return folder
+
+
+@pytest.fixture()
+def usb(tmp_path):
+    return tmp_path / "usb"
+
+
+def test_add_copies_checks_and_lists_the_song(library, usb):
+    make_song(usb)
+    song = add_song(usb / "test-song", library, max_file_mb=5)
+    assert song.title == "Test Song"
+    assert (library / "test-song" / "motion.bvh").is_file()
+    assert SongList.load(library).ids() == ["test-song"]
+    assert sorted(p.name for p in library.iterdir()) == ["songlist.toml", "test-song"]
+
+
+def library_unchanged(library) -> bool:
+    return sorted(p.name for p in library.iterdir()) in ([], ["songlist.toml"])
+
+
+def test_add_refuses_links_that_point_outside(library, usb, tmp_path):
+    song = make_song(usb)
+    (tmp_path / "secret.txt").write_text("operator's password")
+    (song / "notes.txt").symlink_to(tmp_path / "secret.txt")
+    with pytest.raises(SongError, match="link that points outside"):
+        add_song(song, library, max_file_mb=5)
+    assert library_unchanged(library)
+
+
+def test_add_refuses_big_files(library, usb):
+    song = make_song(usb)
+    (song / "extra.bin").write_bytes(b"\0" * (2 * 1024 * 1024 + 1))
+    with pytest.raises(SongError, match="more than the 2 MB"):
+        add_song(song, library, max_file_mb=2)
+    assert library_unchanged(library)
+
+
+def test_add_refuses_music_that_does_not_decode(library, usb):
+    song = make_song(usb)
+    (song / "music.wav").write_bytes(b"not audio at all")
+    with pytest.raises(SongError, match="does not decode"):
+        add_song(song, library, max_file_mb=5)
+    assert library_unchanged(library)
+
+
+def test_add_refuses_a_song_already_there_and_bad_ids(library, usb):
+    make_song(usb)
+    add_song(usb / "test-song", library, max_file_mb=5)
+    with pytest.raises(SongError, match="already in the library"):
+        add_song(usb / "test-song", library, max_file_mb=5)
+    bad = usb / "Bad Name"
+    bad.mkdir()
+    (bad / "song.toml").write_text("")
+    with pytest.raises(SongError, match="not a song id"):
+        add_song(bad, library, max_file_mb=5)
+
+
+def test_remove_takes_the_song_off_the_list_and_the_disk(library, usb):
+    make_song(usb)
+    add_song(usb / "test-song", library, max_file_mb=5)
+    remove_song(library, "test-song")
+    assert SongList.load(library).ids() == []
+    assert not (library / "test-song").exists()
+
+
+def test_check_reports_every_song_and_its_faults(library):
+    make_song(library, song_id="good")
+    broken = make_song(library, song_id="broken")
+    (broken / "music.wav").unlink()
+    results = {r.song_id: r for r in check_songs(library)}
+    assert results["good"].error is None
+    assert "music" in results["broken"].error
+
+
+def test_cli_song_commands(library, usb, capsys):
+    make_song(usb)
+    folder = ["songs", "--folder", str(library)]
+    assert main(folder + ["add", str(usb / "test-song")]) == 0
+    assert main(folder + ["list"]) == 0
+    assert "1. test-song: Test Song — The Testers, 120 bpm" in capsys.readouterr().out
+    assert main(folder + ["disable", "test-song"]) == 0
+    assert main(folder + ["list"]) == 0
+    assert "(disabled)" in capsys.readouterr().out
+    assert main(folder + ["show", "test-song"]) == 0
+    assert "licence: CC0-1.0" in capsys.readouterr().out
+    assert main(folder + ["check"]) == 0
+    (library / "test-song" / "music.wav").write_bytes(b"junk")
+    assert main(folder + ["check"]) == 1
+    assert "ERROR" in capsys.readouterr().out
+    assert main(folder + ["move", "test-song", "3"]) == 1
+    assert "position 3" in capsys.readouterr().err
+
+
+def test_tempo_is_found_from_the_movement():
+    fps, bpm = 60.0, 112.0
+    t_s = np.arange(int(20 * fps)) / fps
+    from tests.test_rigs import dancing
+
+    base = dancing(frames=len(t_s))
+    root = base.root_positions_m.copy()
+    root[:, 1] += 0.05 * np.abs(np.sin(np.pi * bpm / 60.0 * t_s))  # a bounce on every beat
+    root[:, 0] = 0.0
+    quats = np.repeat(base.local_quats[:1], len(t_s), axis=0)
+    bouncing = Motion(base.skeleton, fps, root, quats)
+    assert detect_tempo_bpm(bouncing) == pytest.approx(bpm, rel=0.02)
+
+
+def test_a_still_motion_has_no_tempo():
+    from tests.test_rigs import dancing
+
+    base = dancing(frames=40)
+    still = Motion(base.skeleton, base.fps, np.repeat(base.root_positions_m[:1], 40, axis=0),
+                   np.repeat(base.local_quats[:1], 40, axis=0))
+    with pytest.raises(SongError, match="too still"):
+        detect_tempo_bpm(still)
+
+
+def test_slug_makes_song_ids():
+    assert slug("Chicken Dance!") == "chicken-dance"
+    assert slug("***") == "song"
