@@ -130,33 +130,38 @@ def remove_song(folder: Path, song_id: str) -> None:
 
 
 def detect_tempo_bpm(motion: Motion, low_bpm: float = 70.0, high_bpm: float = 180.0) -> float:
-    """The dance's tempo from how its hands, feet and head speed up and slow down.
+    """An estimate of the dance's tempo from how its hands, feet and head speed up and slow down.
 
-    Dancers move with the beat: the summed speed of the end points repeats every beat (or two),
-    so the strongest autocorrelation peak between the two tempo limits is the beat period.
+    Dancers move with the music: the summed speed of those points repeats every beat, every
+    bar or every phrase of 2^n beats. The strongest repetition between one beat at
+    ``high_bpm`` and 20 s is taken and halved or doubled into ``low_bpm``..``high_bpm``.
     """
     mapped = map_to_game(motion).motion
-    ends = [GAME_JOINTS.index(j) for j in ("left_hand", "right_hand", "left_foot",
-                                            "right_foot", "head")]
-    speed = np.linalg.norm(np.diff(mapped.positions_m[:, ends], axis=0), axis=-1).sum(axis=1)
+    points = [GAME_JOINTS.index(j) for j in ("left_hand", "right_hand", "left_foot",
+                                              "right_foot", "head")]
+    speed = np.linalg.norm(np.diff(mapped.positions_m[:, points], axis=0), axis=-1).sum(axis=1)
     speed = speed - speed.mean()
-    if len(speed) < 4 or not np.any(speed):
+    if len(speed) < 4 or not np.any(np.abs(speed) > 1e-12):
         raise SongError(None, "the motion is too short or too still to find its tempo",
                         hint="give the tempo with --bpm")
     correlation = np.correlate(speed, speed, mode="full")[len(speed) - 1:]
+    correlation /= correlation[0]
     shortest = max(1, int(motion.fps * 60.0 / high_bpm))
-    longest = min(len(correlation) - 1, int(np.ceil(motion.fps * 60.0 / low_bpm)))
-    window = correlation[: longest + 1]
-    peaks, _ = find_peaks(window)
+    longest = min(len(correlation) // 2, int(20.0 * motion.fps))
+    peaks, _ = find_peaks(correlation[: longest + 1], prominence=0.02)
     peaks = peaks[peaks >= shortest]
     if len(peaks) == 0:
         raise SongError(None, "no steady beat found in the motion", hint="give it with --bpm")
-    best = peaks[np.argmax(window[peaks])]
-    if 0 < best < len(window) - 1:  # parabolic interpolation around the peak
-        left, middle, right = window[best - 1: best + 2]
-        denominator = left - 2 * middle + right
-        best = best + (0.5 * (left - right) / denominator if denominator else 0.0)
-    return float(60.0 * motion.fps / best)
+    best = peaks[np.argmax(correlation[peaks])]
+    left, middle, right = correlation[best - 1: best + 2]
+    curvature = left - 2 * middle + right
+    period = best + (0.5 * (left - right) / curvature if curvature else 0.0)
+    bpm = 60.0 * motion.fps / period
+    while bpm < low_bpm:
+        bpm *= 2.0
+    while bpm > high_bpm:
+        bpm /= 2.0
+    return float(bpm)
 
 
 def slug(title: str) -> str:
