@@ -102,6 +102,11 @@ def build_parser() -> argparse.ArgumentParser:
     move.set_defaults(handler=_songs_move)
     song_commands.add_parser("check", help="check every song; exits 1 on any error"
                              ).set_defaults(handler=_songs_check)
+    build = song_commands.add_parser(
+        "build", help="compile choreo.toml and render music.toml of songs that carry them")
+    build.add_argument("ids", nargs="*", help="songs to build (default: every song with a "
+                       "recipe)")
+    build.set_defaults(handler=_songs_build)
     imported = song_commands.add_parser("import-bvh", help="turn any BVH into a song package")
     imported.add_argument("file", type=Path)
     imported.add_argument("--title", required=True)
@@ -319,6 +324,20 @@ def _songs_check(args: argparse.Namespace) -> int:
     failed = sum(1 for r in results if r.error)
     print(f"{len(results) - failed} songs ok, {failed} with errors")
     return 1 if failed else 0
+
+
+def _songs_build(args: argparse.Namespace) -> int:
+    from clonemotion.songs.operator import CHOREOGRAPHY_FILE, MUSIC_RECIPE_FILE, build_song
+
+    folder = _songs_folder(args)
+    ids = args.ids or sorted(p.name for p in folder.iterdir()
+                             if (p / CHOREOGRAPHY_FILE).is_file()
+                             or (p / MUSIC_RECIPE_FILE).is_file())
+    for song_id in ids:
+        song = build_song(folder / song_id, progress=_progress)
+        print(f"built {song.id}: {song.motion_duration_s:.1f} s of dance, "
+              f"{song.music_duration_s:.1f} s of music")
+    return 0
 
 
 def _songs_import(args: argparse.Namespace) -> int:

@@ -126,7 +126,7 @@ def _resolve(source_names: tuple[str, ...], rig: str | Mapping[str, str]
         if absent:
             raise SkeletonMappingError(f"the custom map names source joints {absent} that the "
                                        f"motion does not have; it has {', '.join(source_names)}")
-        base_name, base = _best_table(lookup)
+        _, base = _best_table(lookup)
         merged = {**base, **{joint: by_normal[normalise_name(n)] for joint, n in rig.items()}}
         missing = [j for j in MAPPED_JOINTS if j not in merged and j not in _EXTENDABLE]
         if missing:

@@ -241,3 +241,52 @@ def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None =
     songs.add(song_id)
     songs.save()
     return load_song(target)
+
+
+CHOREOGRAPHY_FILE = "choreo.toml"
+MUSIC_RECIPE_FILE = "music.toml"
+
+
+def build_song(folder: Path, progress: Progress = _quiet) -> Song:
+    """Make a bundled song's motion and music from the recipes committed beside them.
+
+    ``choreo.toml`` compiles to the motion file and ``music.toml`` renders to the music file
+    that ``song.toml`` names; the song's tempo must be the tempo of both recipes.
+    """
+    import tomllib
+
+    from clonemotion.songs.choreo import load_choreography
+    from clonemotion.songs.synth import render, write_ogg
+
+    song = load_song(folder, check_media=False)
+    choreography = folder / CHOREOGRAPHY_FILE
+    recipe = folder / MUSIC_RECIPE_FILE
+    if not choreography.is_file() and not recipe.is_file():
+        raise SongError(folder, f"has neither {CHOREOGRAPHY_FILE} nor {MUSIC_RECIPE_FILE} to "
+                        "build from")
+    if choreography.is_file():
+        progress(f"{song.id}: compiling {CHOREOGRAPHY_FILE}")
+        motion = load_choreography(choreography)
+        dance_bpm = tomllib.loads(choreography.read_text(encoding="utf-8"))["bpm"]
+        _same_tempo(song, choreography, dance_bpm)
+        write_bvh(song.motion_file, motion)
+    if recipe.is_file():
+        progress(f"{song.id}: rendering {MUSIC_RECIPE_FILE}")
+        try:
+            document = tomllib.loads(recipe.read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as error:
+            raise SongError(recipe, f"not valid TOML: {error}") from None
+        samples, rate = render(document, str(recipe))
+        _same_tempo(song, recipe, document["bpm"])
+        if song.music_file.suffix.lower() != ".ogg":
+            raise SongError(folder / SONG_FILE, "music: a rendered song's music must be .ogg")
+        write_ogg(song.music_file, samples, rate)
+    progress(f"{song.id}: checking")
+    return load_song(folder)
+
+
+def _same_tempo(song: Song, recipe: Path, bpm: float) -> None:
+    if abs(float(bpm) - song.bpm) > 1e-9:
+        raise SongError(recipe, f"bpm: {bpm:g} differs from the song's {song.bpm:g} in "
+                        f"{SONG_FILE}", hint="one tempo for the song, its dance and its music")
+

@@ -123,7 +123,7 @@ class _Checker:
             raise self.fail(key, f"must be between {low:g} and {high:g}, not {value:g}")
         return value
 
-    def file(self, key: str, folder: Path, suffixes: tuple[str, ...]) -> Path:
+    def file(self, key: str, folder: Path, suffixes: tuple[str, ...], must_exist: bool) -> Path:
         name = self.get(key, str)
         candidate = Path(name)
         resolved = (folder / candidate).resolve()
@@ -131,7 +131,7 @@ class _Checker:
             raise self.fail(key, f"{name!r} must name a file inside the song's folder")
         if resolved.suffix.lower() not in suffixes:
             raise self.fail(key, f"{name!r} must be a {' or '.join(suffixes)} file")
-        if not resolved.is_file():
+        if must_exist and not resolved.is_file():
             raise self.fail(key, f"{name!r} does not exist in {folder}")
         return resolved
 
@@ -143,8 +143,8 @@ class _Checker:
 def load_song(folder: str | Path, *, check_media: bool = True) -> Song:
     """Read and check ``folder/song.toml``; raises :class:`SongError` naming file and key.
 
-    With ``check_media`` the motion is loaded and mapped onto the game skeleton and the music
-    is decoded, so a song that passes can be played.
+    With ``check_media`` the motion and music files must exist, the motion is loaded and mapped
+    onto the game skeleton and the music is decoded, so a song that passes can be played.
     """
     folder = Path(folder)
     path = folder / SONG_FILE
@@ -182,8 +182,8 @@ def load_song(folder: str | Path, *, check_media: bool = True) -> Song:
     song = Song(
         id=song_id, folder=folder, title=top.get("title", str), artist=top.get("artist", str),
         bpm=bpm, offset_s=top.number("offset_s", -60.0, 600.0), difficulty=difficulty,
-        music_file=top.file("music", folder, _MUSIC_SUFFIXES),
-        motion_file=top.file("motion", folder, (".bvh",)),
+        music_file=top.file("music", folder, _MUSIC_SUFFIXES, check_media),
+        motion_file=top.file("motion", folder, (".bvh",), check_media),
         preview_start_s=top.number("preview_start_s", 0.0, 3600.0),
         preview_length_s=top.number("preview_length_s", 1.0, 60.0),
         credits=tables["credits"], licence=tables["licence"], motion_unit=unit,

@@ -1,0 +1,41 @@
+"""Atomic file writes (clonemotion.atomicfile): old or new, never torn, usual permissions."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from clonemotion.atomicfile import write_atomic
+
+
+def test_new_files_get_the_usual_permissions(tmp_path):
+    mask = os.umask(0o022)
+    try:
+        write_atomic(tmp_path / "new.txt", "hello")
+    finally:
+        os.umask(mask)
+    assert (tmp_path / "new.txt").stat().st_mode & 0o777 == 0o644
+
+
+def test_replaced_files_keep_their_permissions(tmp_path):
+    target = tmp_path / "list.toml"
+    target.write_text("old")
+    target.chmod(0o640)
+    write_atomic(target, b"new")
+    assert target.read_bytes() == b"new"
+    assert target.stat().st_mode & 0o777 == 0o640
+
+
+def test_a_crash_before_the_rename_leaves_the_old_file_and_no_litter(tmp_path, monkeypatch):
+    target = tmp_path / "scores.toml"
+    target.write_text("old")
+
+    def crash(*_args):
+        raise OSError("power cut")
+
+    monkeypatch.setattr(os, "replace", crash)
+    with pytest.raises(OSError):
+        write_atomic(target, "new")
+    assert target.read_text() == "old"
+    assert [p.name for p in tmp_path.iterdir()] == ["scores.toml"]
