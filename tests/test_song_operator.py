@@ -47,6 +47,16 @@ def test_add_refuses_links_that_point_outside(library, usb, tmp_path):
     assert library_unchanged(library)
 
 
+def test_add_refuses_pipes_and_devices(library, usb):
+    import os
+
+    song = make_song(usb)
+    os.mkfifo(song / "trap")
+    with pytest.raises(SongError, match="not a regular file"):
+        add_song(song, library, max_file_mb=5)
+    assert library_unchanged(library)
+
+
 def test_add_refuses_big_files(library, usb):
     song = make_song(usb)
     (song / "extra.bin").write_bytes(b"\0" * (2 * 1024 * 1024 + 1))
@@ -138,3 +148,70 @@ def test_a_still_motion_has_no_tempo():
 def test_slug_makes_song_ids():
     assert slug("Chicken Dance!") == "chicken-dance"
     assert slug("***") == "song"
+
+
+TINY_SONG = """
+title = "Tiny"
+artist = "Testers"
+bpm = 120.0
+offset_s = 0.0
+difficulty = 1
+music = "music.ogg"
+motion = "motion.bvh"
+preview_start_s = 0.0
+preview_length_s = 2.0
+[credits]
+music = "Original test"
+choreography = "Original test"
+[licence]
+music = "CC0-1.0"
+choreography = "CC0-1.0"
+[motion_options]
+unit = "cm"
+"""
+TINY_DANCE = """
+bpm = 120
+beats = 8
+[[key]]
+beat = 0
+[[key]]
+beat = 4
+left_shoulder = [0, -55, 35]
+right_shoulder = [0, 55, -35]
+touch = [["left_hand", "right_hand"]]
+"""
+TINY_MUSIC = """
+bpm = 120.0
+bars = 2
+seed = 1
+[[track]]
+instrument = "kick"
+gain = 0.9
+pattern = "x... x... x... x..."
+"""
+
+
+def tiny_song(library, dance=TINY_DANCE, music=TINY_MUSIC):
+    folder = library / "tiny"
+    folder.mkdir()
+    (folder / "song.toml").write_text(TINY_SONG)
+    (folder / "choreo.toml").write_text(dance)
+    (folder / "music.toml").write_text(music)
+    return folder
+
+
+def test_build_makes_motion_and_music_from_the_recipes(library, capsys):
+    folder = tiny_song(library)
+    assert main(["songs", "--folder", str(library), "build"]) == 0
+    assert "built tiny: 4.0 s of dance, 4.8 s of music" in capsys.readouterr().out
+    from clonemotion.songs import load_song
+
+    song = load_song(folder)
+    assert song.motion_duration_s == pytest.approx(4.0)
+
+
+def test_build_refuses_a_recipe_at_another_tempo(library, capsys):
+    folder = tiny_song(library, music=TINY_MUSIC.replace("bpm = 120.0", "bpm = 90.0"))
+    assert main(["songs", "--folder", str(library), "build", "tiny"]) == 1
+    assert "bpm: 90 differs from the song's 120" in capsys.readouterr().err
+    assert not (folder / "motion.bvh").exists()  # refused before anything was written

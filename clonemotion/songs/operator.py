@@ -107,6 +107,9 @@ def _files_to_copy(source: Path, max_bytes: int) -> list[tuple[Path, Path]]:
                                 hint="copy the file itself into the folder")
             if real.is_dir():
                 raise SongError(path, "links to folders are not copied")
+            if not real.is_file():
+                raise SongError(path, "is not a regular file (a device or a pipe?); it is "
+                                "not copied")
             size = real.stat().st_size
             if size > max_bytes:
                 raise SongError(path, f"is {size / 1e6:.1f} MB, more than the "
@@ -255,38 +258,38 @@ def build_song(folder: Path, progress: Progress = _quiet) -> Song:
     """
     import tomllib
 
-    from clonemotion.songs.choreo import load_choreography
+    from clonemotion.songs.choreo import compile_choreography
     from clonemotion.songs.synth import render, write_ogg
 
     song = load_song(folder, check_media=False)
-    choreography = folder / CHOREOGRAPHY_FILE
-    recipe = folder / MUSIC_RECIPE_FILE
-    if not choreography.is_file() and not recipe.is_file():
+    recipes = {name: folder / name for name in (CHOREOGRAPHY_FILE, MUSIC_RECIPE_FILE)
+               if (folder / name).is_file()}
+    if not recipes:
         raise SongError(folder, f"has neither {CHOREOGRAPHY_FILE} nor {MUSIC_RECIPE_FILE} to "
                         "build from")
-    if choreography.is_file():
-        progress(f"{song.id}: compiling {CHOREOGRAPHY_FILE}")
-        motion = load_choreography(choreography)
-        dance_bpm = tomllib.loads(choreography.read_text(encoding="utf-8"))["bpm"]
-        _same_tempo(song, choreography, dance_bpm)
-        write_bvh(song.motion_file, motion)
-    if recipe.is_file():
-        progress(f"{song.id}: rendering {MUSIC_RECIPE_FILE}")
+    documents = {}
+    for name, path in recipes.items():  # every tempo is checked before anything is written
         try:
-            document = tomllib.loads(recipe.read_text(encoding="utf-8"))
+            documents[name] = tomllib.loads(path.read_text(encoding="utf-8"))
         except tomllib.TOMLDecodeError as error:
-            raise SongError(recipe, f"not valid TOML: {error}") from None
-        samples, rate = render(document, str(recipe))
-        _same_tempo(song, recipe, document["bpm"])
-        if song.music_file.suffix.lower() != ".ogg":
-            raise SongError(folder / SONG_FILE, "music: a rendered song's music must be .ogg")
+            raise SongError(path, f"not valid TOML: {error}") from None
+        except (OSError, UnicodeDecodeError) as error:
+            raise SongError(path, f"cannot be read ({error})") from None
+        bpm = documents[name].get("bpm")
+        if isinstance(bpm, (int, float)) and abs(float(bpm) - song.bpm) > 1e-9:
+            raise SongError(path, f"bpm: {bpm:g} differs from the song's {song.bpm:g} in "
+                            f"{SONG_FILE}", hint="one tempo for the song, its dance and its "
+                            "music")
+    if MUSIC_RECIPE_FILE in recipes and song.music_file.suffix.lower() != ".ogg":
+        raise SongError(folder / SONG_FILE, "music: a rendered song's music must be .ogg")
+    if CHOREOGRAPHY_FILE in recipes:
+        progress(f"{song.id}: compiling {CHOREOGRAPHY_FILE}")
+        motion = compile_choreography(documents[CHOREOGRAPHY_FILE],
+                                      str(recipes[CHOREOGRAPHY_FILE]))
+        write_bvh(song.motion_file, motion)
+    if MUSIC_RECIPE_FILE in recipes:
+        progress(f"{song.id}: rendering {MUSIC_RECIPE_FILE}")
+        samples, rate = render(documents[MUSIC_RECIPE_FILE], str(recipes[MUSIC_RECIPE_FILE]))
         write_ogg(song.music_file, samples, rate)
     progress(f"{song.id}: checking")
     return load_song(folder)
-
-
-def _same_tempo(song: Song, recipe: Path, bpm: float) -> None:
-    if abs(float(bpm) - song.bpm) > 1e-9:
-        raise SongError(recipe, f"bpm: {bpm:g} differs from the song's {song.bpm:g} in "
-                        f"{SONG_FILE}", hint="one tempo for the song, its dance and its music")
-
