@@ -211,8 +211,8 @@ def test_first_of_several_bad_tokens_is_reported():
     assert_invalid(b"1 1e 0.3000000000000000x4", 2, b"1e")
 
 
-@pytest.mark.parametrize("bad", [b"0.3000000000000000x4", b"1.2.3.4.5.6.7.8.9.10", b"1e5e5e5e5e5e5e5e5",
-                                 b"1_000_000_000_000_000", b"-Infinity-Infinity", b"+nan000000000000000",
+@pytest.mark.parametrize("bad", [b"0.3000000000000000x4", b"1.2.3.4.5.6.7.8.9.10",
+                                 b"1e5e5e5e5e5e5e5e5", b"1_000_000_000_000_000", b"-Infinity-Infinity", b"+nan000000000000000",
                                  b"12345678901234567890-", b"--123456789012345678"])
 @pytest.mark.parametrize("many", [False, True])
 def test_invalid_long_tokens(bad, many):
@@ -232,7 +232,8 @@ def test_invalid_error_carries_offset_and_token():
     assert isinstance(err, Exception)
 
 
-_ALPHABET = st.sampled_from(list(b"0123456789") * 3 + list(b".-+eE \t\r\n") * 2 + list(b"xa\x00_,\xff"))
+_ALPHABET = st.sampled_from(list(b"0123456789") * 3 + list(b".-+eE \t\r\n") * 2
+                            + list(b"xa\x00_,\xff"))
 
 
 @given(st.lists(_ALPHABET, max_size=120).map(bytes))

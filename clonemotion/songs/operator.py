@@ -54,6 +54,37 @@ def check_songs(folder: Path, progress: Progress = _quiet) -> list[CheckResult]:
     return results
 
 
+def _free_id(folder: Path, song_id: str, hint: str) -> SongList:
+    """The song list, once ``song_id`` is known to be a free, valid id in the library."""
+    if not SONG_ID.match(song_id):
+        raise SongError(None, f"{song_id!r} is not a song id", hint=hint)
+    target = folder / song_id
+    if target.exists():
+        raise SongError(target, "a song with this id is already in the library",
+                        hint="remove it first with `clonemotion songs remove`, or choose "
+                        "another id")
+    return SongList.load(folder)
+
+
+def _install(folder: Path, song_id: str, songs: SongList, fill: Callable[[Path], None],
+             progress: Progress) -> Song:
+    """Make the song in a staging folder inside the library, check it, move it into place in
+    one rename and list it: the library gets the whole song or nothing."""
+    staging = Path(tempfile.mkdtemp(prefix=".incoming-", dir=folder))
+    try:
+        staged = staging / song_id
+        staged.mkdir()
+        fill(staged)
+        progress("checking the song")
+        load_song(staged)
+        os.replace(staged, folder / song_id)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    songs.add(song_id)
+    songs.save()
+    return load_song(folder / song_id)
+
+
 def add_song(source: Path, folder: Path, *, max_file_mb: int,
              progress: Progress = _quiet) -> Song:
     """Copy a song folder (from a USB stick, say) into the library and list it.
@@ -66,31 +97,17 @@ def add_song(source: Path, folder: Path, *, max_file_mb: int,
     if not (source / SONG_FILE).is_file():
         raise SongError(source, f"is not a song folder (it has no {SONG_FILE})")
     song_id = source.resolve().name
-    if not SONG_ID.match(song_id):
-        raise SongError(source, f"the folder name {song_id!r} is not a song id",
-                        hint="rename it with lower-case letters, digits and '-'")
-    target = folder / song_id
-    if target.exists():
-        raise SongError(target, "a song with this id is already in the library",
-                        hint="remove it first with `clonemotion songs remove`")
-    songs = SongList.load(folder)
+    songs = _free_id(folder, song_id, "rename the folder with lower-case letters, digits and '-'")
     files = _files_to_copy(source, max_file_mb * 1024 * 1024)
-    staging = Path(tempfile.mkdtemp(prefix=".incoming-", dir=folder))
-    try:
-        staged = staging / song_id
+
+    def copy(staged: Path) -> None:
         for number, (relative, real) in enumerate(files, start=1):
             progress(f"copying {relative} ({number}/{len(files)})")
             destination = staged / relative
             destination.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(real, destination)
-        progress("checking the song")
-        load_song(staged)
-        os.replace(staged, target)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    songs.add(song_id)
-    songs.save()
-    return load_song(target)
+
+    return _install(folder, song_id, songs, copy, progress)
 
 
 def _files_to_copy(source: Path, max_bytes: int) -> list[tuple[Path, Path]]:
@@ -185,14 +202,7 @@ def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None =
     from clonemotion.songs.synth import click_track, write_ogg
 
     song_id = song_id or slug(title)
-    if not SONG_ID.match(song_id):
-        raise SongError(None, f"{song_id!r} is not a song id",
-                        hint="use lower-case letters, digits and '-' with --id")
-    target = folder / song_id
-    if target.exists():
-        raise SongError(target, "a song with this id is already in the library",
-                        hint="choose another with --id")
-    songs = SongList.load(folder)
+    songs = _free_id(folder, song_id, "use lower-case letters, digits and '-' with --id")
     progress(f"reading {bvh_path}")
     source = read_bvh(bvh_path, unit=unit, drop_first_frame=drop_first_frame).motion
     progress("mapping onto the game skeleton")
@@ -203,10 +213,8 @@ def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None =
     if not 20 <= bpm <= 400:
         raise SongError(None, f"a tempo of {bpm:g} beats per minute is not plausible",
                         hint="give it with --bpm")
-    staging = Path(tempfile.mkdtemp(prefix=".incoming-", dir=folder))
-    try:
-        staged = staging / song_id
-        staged.mkdir()
+
+    def write(staged: Path) -> None:
         write_bvh(staged / "motion.bvh", motion)
         if music is None:
             progress("writing a click track")
@@ -236,14 +244,8 @@ def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None =
                                "choreography": "check before public use"}
         document["motion_options"] = {"unit": "cm"}
         write_atomic(staged / SONG_FILE, tomlkit.dumps(document))
-        progress("checking the song")
-        load_song(staged)
-        os.replace(staged, target)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-    songs.add(song_id)
-    songs.save()
-    return load_song(target)
+
+    return _install(folder, song_id, songs, write, progress)
 
 
 CHOREOGRAPHY_FILE = "choreo.toml"

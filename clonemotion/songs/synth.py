@@ -32,8 +32,9 @@ one step (a quarter of a beat): a note name (letter ``A``-``G``, optional ``#`` 
 ``0``-``8``, e.g. ``C3``, ``F#2``, ``Bb4``; equal temperament with A4 = 440 Hz), a chord of note
 names joined by ``+`` (``C3+E3+G3``, handy for pads), ``-`` to hold the previous note one more
 step (after a ``.`` it simply prolongs the silence), or ``.`` for a step of silence. The
-sequence restarts from its first token when it runs out, counted from the start of the song; ``sections`` only switch the track on and off (a note held
-past the end of a section is cut there). Unknown keys are errors, so typos do not pass silently.
+sequence restarts from its first token when it runs out, counted from the start of the song;
+``sections`` only switch the track on and off (a note held past the end of a section is cut
+there). Unknown keys are errors, so typos do not pass silently.
 
 Units and shapes
 ----------------
