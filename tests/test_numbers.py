@@ -212,7 +212,8 @@ def test_first_of_several_bad_tokens_is_reported():
 
 
 @pytest.mark.parametrize("bad", [b"0.3000000000000000x4", b"1.2.3.4.5.6.7.8.9.10",
-                                 b"1e5e5e5e5e5e5e5e5", b"1_000_000_000_000_000", b"-Infinity-Infinity", b"+nan000000000000000",
+                                 b"1e5e5e5e5e5e5e5e5", b"1_000_000_000_000_000",
+                                 b"-Infinity-Infinity", b"+nan000000000000000",
                                  b"12345678901234567890-", b"--123456789012345678"])
 @pytest.mark.parametrize("many", [False, True])
 def test_invalid_long_tokens(bad, many):
