@@ -208,3 +208,16 @@ def test_pose_from_positions_reproduces_any_pose_of_the_game_skeleton(values, ro
                                atol=1e-9)
     ends = skeleton.is_end
     np.testing.assert_allclose(new_quats[:, ends], np.tile([0, 0, 0, 1.0], (4, ends.sum(), 1)))
+
+
+def test_half_angle_sines_and_cosines_agree_with_numpy_up_to_one_common_sign():
+    from clonemotion.kinematics.rotations import _half_angle_sines_cosines
+
+    angles = np.concatenate([np.linspace(-40.0, 40.0, 100_001),
+                             [0.0, np.pi, -np.pi, 2 * np.pi, 4 * np.pi, 1e-300]])
+    sines, cosines = _half_angle_sines_cosines(angles)
+    half = angles / 2
+    sign = np.where(np.abs(np.cos(half)) > 0.5, np.sign(cosines * np.cos(half)),
+                    np.sign(sines * np.sin(half)))
+    np.testing.assert_allclose(sign * sines, np.sin(half), atol=1e-13)
+    np.testing.assert_allclose(sign * cosines, np.cos(half), atol=1e-13)

@@ -50,8 +50,7 @@ def euler_components_to_quats(angles_rad: np.ndarray, order: str) -> np.ndarray:
     angles_rad = np.asarray(angles_rad, dtype=np.float64)
     if len(angles_rad) != len(order) or any(a not in _AXIS_INDEX for a in order):
         raise ValueError(f"Euler order {order!r} does not fit angles of shape {angles_rad.shape}")
-    half = 0.5 * angles_rad
-    sines, cosines = np.sin(half), np.cos(half)
+    sines, cosines = _half_angle_sines_cosines(angles_rad)
     result = np.zeros((4,) + angles_rad.shape[1:])
     if len(order) == 3 and len(set(order)) == 3:
         # The product of three elementary quaternions about distinct axes i, j, k, written out;
@@ -74,6 +73,23 @@ def euler_components_to_quats(angles_rad: np.ndarray, order: str) -> np.ndarray:
         result = np.moveaxis(quat_multiply(np.moveaxis(result, 0, -1),
                                            np.moveaxis(elementary, 0, -1)), -1, 0)
     return result
+
+
+def _half_angle_sines_cosines(angles_rad: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``sin(a/2)`` and ``cos(a/2)``, both negated together for some elements.
+
+    Negating both gives the negated elementary quaternion, the same rotation. numpy computes
+    float64 ``sin`` and ``cos`` one element at a time (1.2-1.5 ms for the 73 k angles of a
+    784-frame CMU file here) but ``tan`` with SIMD (0.2 ms), so: reduce the half angle ``h`` by
+    whole turns of pi into [-pi/2, pi/2] (the negation), then with ``t = tan(h/2)``, within
+    [-1, 1], ``sin h = 2t / (1 + t^2)`` and ``cos h = (1 - t^2) / (1 + t^2)``.
+    """
+    half = 0.5 * angles_rad
+    half -= np.pi * np.round(half / np.pi)
+    t = np.tan(0.5 * half)
+    t_squared = t * t
+    scale = 1.0 / (1.0 + t_squared)
+    return 2.0 * t * scale, (1.0 - t_squared) * scale
 
 
 def quats_to_matrices(quats: np.ndarray) -> np.ndarray:
