@@ -1,4 +1,5 @@
-"""Motion data: the ``Motion`` type, BVH files and mapping rigs onto the game skeleton.
+"""Motion data: the ``Motion`` type, BVH files, mapping rigs onto the game skeleton and the
+multilevel B-spline that displacement maps are made of.
 
 Conventions (units, axes, shapes, quaternion order) are those of :mod:`clonemotion.kinematics`.
 """
@@ -13,6 +14,7 @@ from clonemotion.motion.bvh import (
     read_bvh,
     write_bvh,
 )
+from clonemotion.motion.mba import multilevel_bspline
 from clonemotion.motion.motion import Motion
 from clonemotion.motion.rigs import RIGS, MappedMotion, map_to_game, normalise_name
 
@@ -26,6 +28,7 @@ __all__ = [
     "guess_unit",
     "load_bvh",
     "map_to_game",
+    "multilevel_bspline",
     "normalise_name",
     "parse_bvh",
     "read_bvh",
