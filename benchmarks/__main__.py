@@ -25,7 +25,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     tune_allocator()  # as the clonemotion command does; the peer runs in the same process
     corpus = args.corpus or corpus_dir()
     if corpus is None or not corpus.is_dir():
-        print("benchmarks need the real-data corpus: pass --corpus or set CLONEMOTION_CORPUS",
+        given = f" ({corpus} is not a folder)" if corpus is not None else ""
+        print(f"benchmarks need the real-data corpus{given}: pass --corpus DIR (the folder "
+              "holding bvh/) or set CLONEMOTION_CORPUS", file=sys.stderr)
+        return 2
+    if args.json and not args.json.parent.is_dir():
+        print(f"cannot write {args.json}: the folder {args.json.parent} does not exist",
               file=sys.stderr)
         return 2
     figures = []
@@ -33,6 +38,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         for figure in suite.run(corpus):
             print(figure.line(), flush=True)
             figures.append(figure)
+    if not figures:
+        print(f"no benchmark data in {corpus}: it should hold the corpus's bvh/ folder",
+              file=sys.stderr)
+        return 2
     if args.json:
         write_atomic(args.json, json.dumps(
             [{"name": f.name, "value": f.value, "unit": f.unit} for f in figures], indent=1))

@@ -18,6 +18,8 @@ upc-pymotion is installed by the ``bench`` extra only; without it its figures ar
 
 from __future__ import annotations
 
+import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -66,11 +68,9 @@ def _ours(path: Path, drop: bool) -> tuple[list[Figure], np.ndarray, float]:
 
 def _pymotion(path: Path, drop: bool, ours_positions: np.ndarray, ours_both_s: float,
               unit_m: float, joint_rows: np.ndarray) -> list[Figure]:
-    try:
-        from pymotion.io.bvh import BVH
-        from pymotion.ops.skeleton import fk
-    except ImportError:
-        return []
+    from pymotion.io.bvh import BVH
+    from pymotion.ops.skeleton import fk
+
     key = path.stem
 
     def load():
@@ -102,6 +102,10 @@ def _pymotion(path: Path, drop: bool, ours_positions: np.ndarray, ours_both_s: f
 
 
 def run(corpus: Path) -> list[Figure]:
+    peer = importlib.util.find_spec("pymotion") is not None
+    if not peer:
+        print("upc-pymotion is not installed, so the peer's figures are left out: "
+              "pip install -e '.[bench]'", file=sys.stderr)
     figures: list[Figure] = []
     for name, drop in FILES:
         path = corpus / "bvh" / name
@@ -111,5 +115,6 @@ def run(corpus: Path) -> list[Figure]:
         figures += ours
         bvh = read_bvh(path, drop_first_frame=drop)
         joint_rows = np.flatnonzero(~bvh.motion.skeleton.is_end)
-        figures += _pymotion(path, drop, positions, both_s, bvh.unit_m, joint_rows)
+        if peer:
+            figures += _pymotion(path, drop, positions, both_s, bvh.unit_m, joint_rows)
     return figures

@@ -8,13 +8,27 @@ import os
 import tempfile
 from pathlib import Path
 
+from clonemotion.errors import FileWriteError
+
 
 def write_atomic(path: str | Path, data: bytes | str) -> None:
-    """Replace ``path`` with ``data`` in one atomic step (text is written as UTF-8)."""
+    """Replace ``path`` with ``data`` in one atomic step (text is written as UTF-8).
+
+    Raises :class:`FileWriteError` naming the file when it cannot be written; the old file, if
+    any, is then left as it was.
+    """
     target = Path(path)
     payload = data.encode("utf-8") if isinstance(data, str) else data
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
-                                         dir=target.parent)
+    if target.is_dir():
+        raise FileWriteError(f"cannot write {target}: it is a folder; name a file")
+    if not target.parent.is_dir():
+        raise FileWriteError(f"cannot write {target}: the folder {target.parent} does not "
+                             "exist")
+    try:
+        handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                                             dir=target.parent)
+    except OSError as error:
+        raise FileWriteError(f"cannot write {target}: {error.strerror}") from None
     try:
         os.chmod(temporary, _mode_for(target))
         with os.fdopen(handle, "wb") as stream:
@@ -22,6 +36,10 @@ def write_atomic(path: str | Path, data: bytes | str) -> None:
             stream.flush()
             os.fsync(stream.fileno())
         os.replace(temporary, target)
+    except OSError as error:
+        Path(temporary).unlink(missing_ok=True)
+        raise FileWriteError(f"cannot write {target}: {error.strerror or error}; the old "
+                             "file, if any, is unchanged") from None
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise

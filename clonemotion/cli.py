@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 from clonemotion import __version__
 from clonemotion.config import SETTINGS, config_path, load_config
-from clonemotion.errors import CloneMotionError, ConfigError
+from clonemotion.errors import CloneMotionError, ConfigError, SongError, SongWarning
 from clonemotion.runtime import tune_allocator
 
 
@@ -78,13 +80,21 @@ def build_parser() -> argparse.ArgumentParser:
     songs = commands.add_parser("songs", help="the song library: list, check, add, import")
     songs.add_argument("--folder", type=Path,
                        help="the songs folder (default: the songs.folder setting)")
+    # --folder is accepted after the action too (`songs list --folder DIR`).
+    in_folder = argparse.ArgumentParser(add_help=False)
+    in_folder.add_argument("--folder", type=Path, default=argparse.SUPPRESS,
+                           help="the songs folder (default: the songs.folder setting)")
     song_commands = songs.add_subparsers(dest="songs_command", metavar="ACTION", required=True)
-    song_commands.add_parser("list", help="the songs the cabinet offers, in order").set_defaults(
+
+    def action(name: str, text: str) -> argparse.ArgumentParser:
+        return song_commands.add_parser(name, parents=[in_folder], help=text)
+
+    action("list", "the songs the cabinet offers, in order").set_defaults(
         handler=_songs_list)
-    show_song = song_commands.add_parser("show", help="everything about one song")
+    show_song = action("show", "everything about one song")
     show_song.add_argument("id")
     show_song.set_defaults(handler=_songs_show)
-    add = song_commands.add_parser("add", help="copy a song folder (e.g. from a USB stick) "
+    add = action("add", "copy a song folder (e.g. from a USB stick) "
                                    "into the library and list it")
     add.add_argument("path", type=Path)
     add.set_defaults(handler=_songs_add)
@@ -92,31 +102,35 @@ def build_parser() -> argparse.ArgumentParser:
                                  "delete its folder"),
                                 ("enable", _songs_enable, "offer a listed song"),
                                 ("disable", _songs_disable, "keep a song but stop offering it")):
-        action = song_commands.add_parser(name, help=text)
-        action.add_argument("id")
-        action.set_defaults(handler=handler)
-    move = song_commands.add_parser("move", help="move a song to a place in the list (1 = "
+        edit = action(name, text)
+        edit.add_argument("id")
+        edit.set_defaults(handler=handler)
+    move = action("move", "move a song to a place in the list (1 = "
                                     "first)")
     move.add_argument("id")
     move.add_argument("position", type=int)
     move.set_defaults(handler=_songs_move)
-    song_commands.add_parser("check", help="check every song; exits 1 on any error"
+    action("check", "check every song; exits 1 on any error"
                              ).set_defaults(handler=_songs_check)
-    build = song_commands.add_parser(
-        "build", help="compile choreo.toml and render music.toml of songs that carry them")
+    build = action("build", "compile choreo.toml and render music.toml of songs that carry them")
     build.add_argument("ids", nargs="*", help="songs to build (default: every song with a "
                        "recipe)")
     build.set_defaults(handler=_songs_build)
-    imported = song_commands.add_parser("import-bvh", help="turn any BVH into a song package")
-    imported.add_argument("file", type=Path)
-    imported.add_argument("--title", required=True)
-    imported.add_argument("--artist", default="unknown")
+    imported = action("import-bvh", "turn any BVH into a song package")
+    imported.add_argument("file", type=Path, help="the BVH file (a CMU dance, a Blender export)")
+    imported.add_argument("--title", required=True, help="the song's title, as players see it")
+    imported.add_argument("--artist", default="unknown", help="who made the dance or music")
     imported.add_argument("--music", type=Path, help="music file (default: a click track)")
     imported.add_argument("--bpm", type=float, help="tempo (default: found in the motion)")
     imported.add_argument("--id", dest="song_id", help="song id (default: from the title)")
     imported.add_argument("--unit", help="length unit of the BVH (default: motion.unit)")
     imported.add_argument("--drop-first-frame", action="store_true",
                           help="drop frame 0 (the T-pose of CMU conversions)")
+    imported.add_argument("--rig", default="auto",
+                          help="rig name table to map onto the game skeleton (default: auto)")
+    imported.add_argument("--map", dest="joint_map", action="append", type=_map_pair,
+                          default=[], metavar="GAME=SOURCE",
+                          help="map a game joint to a source joint by name; repeat as needed")
     imported.set_defaults(handler=_songs_import)
 
     bench = commands.add_parser("bench", help="run the benchmarks (name: value unit lines)")
@@ -174,6 +188,8 @@ def _motion_info(args: argparse.Namespace) -> int:
     try:
         mapped = _mapped(args, motion)
     except SkeletonMappingError as error:
+        if args.joint_map or args.rig != "auto":  # asked for by name: a failure is an error
+            raise
         print(f"game skeleton: not mapped: {error}")
         return 0
     game = mapped.motion
@@ -185,8 +201,8 @@ def _motion_info(args: argparse.Namespace) -> int:
         print(f"  extended along their bones (missing or zero length in the file): "
               f"{', '.join(mapped.extended)}")
     heights = game.positions_m[..., 1]
-    print(f"  standing height (top of head): {heights[:, 5].max():.2f} m; "
-          f"pelvis between {heights[:, 0].min():.2f} and {heights[:, 0].max():.2f} m")
+    print(f"  the top of the head reaches {heights[:, 5].max():.2f} m; "
+          f"the pelvis moves between {heights[:, 0].min():.2f} and {heights[:, 0].max():.2f} m")
     print("  source joints: " + ", ".join(f"{g}={s}" for g, s in mapped.source_joints.items()))
     return 0
 
@@ -203,8 +219,9 @@ def _motion_convert(args: argparse.Namespace) -> int:
     if fps is not None:
         motion = motion.resampled(fps)
     write_bvh(args.output, motion, unit=args.output_unit, channels=channels)
+    ends = int(motion.skeleton.is_end.sum())
     print(f"wrote {args.output}: {motion.frame_count} frames at {motion.fps:.6g} fps, "
-          f"{motion.skeleton.joint_count} joints")
+          f"{motion.skeleton.joint_count - ends} joints and {ends} end sites")
     return 0
 
 
@@ -227,7 +244,25 @@ def _config_check(args: argparse.Namespace) -> int:
 
 
 def _songs_folder(args: argparse.Namespace) -> Path:
-    return args.folder if args.folder is not None else args.settings.path("songs.folder")
+    folder = args.folder if args.folder is not None else args.settings.path("songs.folder")
+    if not folder.is_dir():
+        source = ("--folder" if args.folder is not None else
+                  f"songs.folder in {args.settings.source}" if args.settings.source else
+                  "songs.folder (default 'songs', from the current folder)")
+        raise SongError(folder, f"the songs folder does not exist (it comes from {source})",
+                        hint="run from the repository root, or give --folder DIR")
+    return folder
+
+
+def _song_folder(args: argparse.Namespace, song_id: str) -> Path:
+    from clonemotion.songs import SONG_FILE
+
+    folder = _songs_folder(args)
+    if not (folder / song_id / SONG_FILE).is_file():
+        known = sorted(p.name for p in folder.iterdir() if (p / SONG_FILE).is_file())
+        raise SongError(None, f"no song {song_id!r} in {folder}",
+                        hint=f"songs there: {', '.join(known) or 'none'}")
+    return folder / song_id
 
 
 def _progress(message: str) -> None:
@@ -240,7 +275,8 @@ def _songs_list(args: argparse.Namespace) -> int:
     folder = _songs_folder(args)
     songs = SongList.load(folder)
     if not songs.entries:
-        print(f"no songs listed in {songs.path}")
+        print(f"no songs listed in {songs.path}"
+              + ("" if songs.path.exists() else " (the file does not exist yet)"))
     for number, entry in enumerate(songs.entries, start=1):
         try:
             song = load_song(folder / entry.id, check_media=False)
@@ -249,13 +285,17 @@ def _songs_list(args: argparse.Namespace) -> int:
             about = f"BROKEN: {error}"
         state = "" if entry.enabled else "  (disabled)"
         print(f"{number:2d}. {entry.id}: {about}{state}")
+    unlisted = sorted(p.name for p in folder.iterdir()
+                      if (p / "song.toml").is_file() and p.name not in songs.ids())
+    if unlisted:
+        print(f"not listed (the cabinet does not offer them): {', '.join(unlisted)}")
     return 0
 
 
 def _songs_show(args: argparse.Namespace) -> int:
     from clonemotion.songs import load_song
 
-    song = load_song(_songs_folder(args) / args.id)
+    song = load_song(_song_folder(args, args.id))
     print(f"{song.id}: {song.title} — {song.artist}")
     print(f"  tempo {song.bpm:g} bpm, difficulty {song.difficulty}, motion starts at "
           f"{song.offset_s:g} s of music")
@@ -277,6 +317,8 @@ def _songs_add(args: argparse.Namespace) -> int:
     song = add_song(args.path, _songs_folder(args),
                     max_file_mb=args.settings["songs.max_file_mb"], progress=_progress)
     print(f"added {song.id}: {song.title}")
+    for note in song.warnings:
+        print(f"  warning: {note}")
     return 0
 
 
@@ -334,7 +376,7 @@ def _songs_build(args: argparse.Namespace) -> int:
                              if (p / CHOREOGRAPHY_FILE).is_file()
                              or (p / MUSIC_RECIPE_FILE).is_file())
     for song_id in ids:
-        song = build_song(folder / song_id, progress=_progress)
+        song = build_song(_song_folder(args, song_id), progress=_progress)
         print(f"built {song.id}: {song.motion_duration_s:.1f} s of dance, "
               f"{song.music_duration_s:.1f} s of music")
     return 0
@@ -347,7 +389,8 @@ def _songs_import(args: argparse.Namespace) -> int:
     song = import_bvh(args.file, _songs_folder(args), title=args.title, music=args.music,
                       bpm=args.bpm, song_id=args.song_id, artist=args.artist,
                       unit=_number_or_name(unit), drop_first_frame=args.drop_first_frame,
-                      fps=args.settings["motion.game_fps"], progress=_progress)
+                      fps=args.settings["motion.game_fps"], progress=_progress,
+                      rig=dict(args.joint_map) if args.joint_map else args.rig)
     print(f"imported {song.id}: {song.title}, {song.bpm:.1f} bpm, "
           f"{song.motion_duration_s:.1f} s")
     return 0
@@ -369,6 +412,11 @@ def _bench(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     tune_allocator()
+    # Text for people may hold characters a terminal's encoding lacks: show "?" rather than fail.
+    for stream in (sys.stdout, sys.stderr):
+        if hasattr(stream, "reconfigure"):
+            stream.reconfigure(errors="replace")
+    warnings.simplefilter("ignore", SongWarning)  # the song commands print warnings themselves
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -381,6 +429,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into `head` and the like, which stopped reading
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as error:
+        if error.errno != errno.ENOSPC:
+            raise
+        print(f"clonemotion: error: no space left to write the output ({error.strerror})",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -23,10 +23,10 @@ class FileFormatError(CloneMotionError):
         self.line = line
         self.problem = problem
         self.hint = hint
-        where = self.path or "<data>"
+        where = self.path
         if line is not None:
-            where = f"{where}, line {line}"
-        message = f"{where}: {problem}"
+            where = f"{where or 'line'}, line {line}" if where else f"line {line}"
+        message = f"{where}: {problem}" if where else problem
         if hint:
             message = f"{message} ({hint})"
         super().__init__(message)
@@ -46,6 +46,10 @@ class ConfigError(CloneMotionError):
 
 class MotionError(CloneMotionError):
     """A motion cannot be used as asked (for example resampled to an impossible rate)."""
+
+
+class FileWriteError(CloneMotionError):
+    """A file the game writes could not be written (missing folder, full disk, no permission)."""
 
 
 class SongError(FileFormatError):

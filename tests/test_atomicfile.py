@@ -7,6 +7,7 @@ import os
 import pytest
 
 from clonemotion.atomicfile import write_atomic
+from clonemotion.errors import FileWriteError
 
 
 def test_new_files_get_the_usual_permissions(tmp_path):
@@ -35,7 +36,16 @@ def test_a_crash_before_the_rename_leaves_the_old_file_and_no_litter(tmp_path, m
         raise OSError("power cut")
 
     monkeypatch.setattr(os, "replace", crash)
-    with pytest.raises(OSError):
+    with pytest.raises(FileWriteError, match="unchanged"):
         write_atomic(target, "new")
     assert target.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["scores.toml"]
+
+
+@pytest.mark.parametrize("make, phrase", [
+    (lambda tmp: tmp / "missing" / "out.bvh", "does not exist"),
+    (lambda tmp: tmp, "it is a folder"),
+])
+def test_unwritable_targets_are_one_clear_error(tmp_path, make, phrase):
+    with pytest.raises(FileWriteError, match=phrase):
+        write_atomic(make(tmp_path), "data")

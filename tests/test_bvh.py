@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from clonemotion.errors import BVHError, CloneMotionError, MotionError
+from clonemotion.errors import BVHError, CloneMotionError, FileWriteError, MotionError
 from clonemotion.kinematics import Skeleton, game_skeleton
 from clonemotion.motion import Motion, format_bvh, guess_unit, parse_bvh, read_bvh, write_bvh
 
@@ -263,7 +263,7 @@ def test_a_failed_write_leaves_the_old_file(tmp_path, monkeypatch):
         raise OSError("power cut")
 
     monkeypatch.setattr(os, "replace", power_cut)
-    with pytest.raises(OSError):
+    with pytest.raises(FileWriteError, match="unchanged"):
         write_bvh(target, motion)
     assert target.read_text() == ARM
     assert [p.name for p in tmp_path.iterdir()] == ["dance.bvh"]  # no temporary left behind

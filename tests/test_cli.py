@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -77,7 +78,7 @@ def test_motion_info_of_the_bundled_wave_maps_onto_the_game_skeleton(capsys):
     out = capsys.readouterr().out
     assert "frames: 121 at 30 fps" in out and "length: 4.00 s" in out
     assert "mapped with the 'game' rig" in out
-    assert "standing height (top of head): 1.7" in out
+    assert "the top of the head reaches 1.7" in out
 
 
 def test_motion_convert_writes_the_game_skeleton_at_the_game_rate(tmp_path, capsys):
@@ -92,3 +93,39 @@ def test_motion_convert_writes_the_game_skeleton_at_the_game_rate(tmp_path, caps
     converted = read_bvh(output, unit="cm").motion
     assert converted.fps == 60.0 and converted.frame_count == 61
     assert "left_foot_end" in converted.skeleton.names
+
+
+def test_person_caused_errors_are_one_line_not_a_traceback(arm_file, tmp_path, capsys):
+    cases = [
+        (["motion", "convert", str(arm_file), str(tmp_path / "no" / "out.bvh")],
+         "does not exist"),
+        (["motion", "convert", str(arm_file), str(tmp_path)], "it is a folder"),
+        (["motion", "convert", str(arm_file), str(tmp_path / "o.bvh"), "--output-unit",
+          "furlong"], "cannot write in unit 'furlong'"),
+        (["motion", "convert", str(arm_file), str(tmp_path / "o.bvh"), "--fps", "100000"],
+         "at most 1000"),
+        (["motion", "info", str(arm_file), "--rig", "bandai"], "the 'bandai' rig cannot map"),
+    ]
+    for argv, phrase in cases:
+        assert main(argv) == 1, argv
+        err = capsys.readouterr().err
+        assert err.startswith("clonemotion: error: ") and phrase in err, (argv, err)
+        assert err.count("\n") == 1
+
+
+def test_binary_junk_gives_a_short_message(tmp_path, capsys):
+    junk = tmp_path / "junk.bvh"
+    junk.write_bytes(b"\x00" * 5000)
+    assert main(["motion", "info", str(junk)]) == 1
+    assert len(capsys.readouterr().err) < 200
+
+
+def test_output_survives_a_terminal_without_unicode():
+    import os
+
+    env = dict(os.environ, PYTHONIOENCODING="ascii")
+    songs = Path(__file__).resolve().parents[1] / "songs"
+    done = subprocess.run([sys.executable, "-m", "clonemotion", "songs", "--folder", str(songs),
+                           "list"], capture_output=True, text=True, env=env)
+    assert done.returncode == 0, done.stderr
+    assert "First Steps ? CloneMotion" in done.stdout

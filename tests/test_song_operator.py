@@ -147,7 +147,7 @@ def test_a_still_motion_has_no_tempo():
 
 def test_slug_makes_song_ids():
     assert slug("Chicken Dance!") == "chicken-dance"
-    assert slug("***") == "song"
+    assert slug("***") == ""
 
 
 TINY_SONG = """
@@ -215,3 +215,50 @@ def test_build_refuses_a_recipe_at_another_tempo(library, capsys):
     assert main(["songs", "--folder", str(library), "build", "tiny"]) == 1
     assert "bpm: 90 differs from the song's 120" in capsys.readouterr().err
     assert not (folder / "motion.bvh").exists()  # refused before anything was written
+
+
+def test_add_errors_name_the_folder_the_operator_gave(library, usb):
+    song = make_song(usb)
+    text = (song / "song.toml").read_text()
+    (song / "song.toml").write_text(text.replace("preview_start_s", "preveiw_start_s"))
+    with pytest.raises(SongError) as caught:
+        add_song(song, library, max_file_mb=5)
+    message = str(caught.value)
+    assert message.startswith(str(song / "song.toml")) and ".incoming" not in message
+    assert "preveiw_start_s: a typo?" in message
+    with pytest.raises(SongError, match="does not exist"):
+        add_song(usb / "nowhere", library, max_file_mb=5)
+
+
+def test_listing_shows_unlisted_song_folders_and_unknown_ids_are_named(library, capsys):
+    make_song(library, song_id="stray")
+    assert main(["songs", "list", "--folder", str(library)]) == 0
+    out = capsys.readouterr().out
+    assert "does not exist yet" in out and "not listed (the cabinet does not offer them): stray" \
+        in out
+    assert main(["songs", "show", "nope", "--folder", str(library)]) == 1
+    assert "no song 'nope'" in capsys.readouterr().err
+
+
+def test_import_refuses_bad_arguments_before_any_work(library, tmp_path):
+    from clonemotion.songs.operator import import_bvh
+
+    bvh = tmp_path / "any.bvh"
+    bvh.write_text("not read")
+    with pytest.raises(SongError, match="no letters or digits"):
+        import_bvh(bvh, library, title="!!!")
+    with pytest.raises(SongError, match="not a dance tempo"):
+        import_bvh(bvh, library, title="Ok", bpm=0.0)
+    with pytest.raises(SongError, match="Ogg Vorbis, WAV or FLAC"):
+        import_bvh(bvh, library, title="Ok", music=tmp_path / "tune.bvh")
+
+
+def test_music_without_audio_is_refused(tmp_path):
+    import soundfile
+
+    from clonemotion.songs import load_song
+
+    song = make_song(tmp_path)
+    soundfile.write(song / "music.wav", np.zeros((0, 1)), 8000)
+    with pytest.raises(SongError, match="holds no audio"):
+        load_song(song)

@@ -162,3 +162,15 @@ def test_a_crash_between_write_and_replace_leaves_the_old_list(tmp_path, monkeyp
     assert SongList.load(tmp_path).ids() == ["one", "two"]
     assert songs.path.read_text() == before
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_moving_songs_again_and_again_keeps_the_file_tidy(tmp_path):
+    listed(tmp_path, "one", "two", "three")
+    for _ in range(6):
+        songs = SongList.load(tmp_path)
+        songs.move("three", 1)
+        songs.move("one", 3)
+        songs.save()
+    text = (tmp_path / "songlist.toml").read_text()
+    assert "\n\n\n" not in text
+    assert SongList.load(tmp_path).ids() == ["three", "two", "one"]

@@ -89,6 +89,12 @@ def _tree_span(skeleton: Skeleton) -> float:
     return float(span)
 
 
+def _shown(token: str, limit: int = 40) -> str:
+    """A token as an error message quotes it: repr, cut short (binary files make long ones)."""
+    text = repr(token)
+    return text if len(text) <= limit else text[:limit] + "…'"
+
+
 class _Tokens:
     """Whitespace tokens of the header with their line numbers, for error messages."""
 
@@ -118,7 +124,7 @@ class _Tokens:
     def keyword(self, word: str) -> int:
         token, line = self.take(repr(word))
         if token.upper() != word.upper():
-            raise self.error(f"expected {word!r}, found {token!r}", line)
+            raise self.error(f"expected {word!r}, found {_shown(token)}", line)
         return line
 
     def number(self, what: str) -> float:
@@ -126,15 +132,15 @@ class _Tokens:
         try:
             value = float(token)
         except ValueError:
-            raise self.error(f"expected {what}, found {token!r}", line) from None
+            raise self.error(f"expected {what}, found {_shown(token)}", line) from None
         if not math.isfinite(value):
-            raise self.error(f"expected {what}, found {token!r}", line)
+            raise self.error(f"expected {what}, found {_shown(token)}", line)
         return value
 
     def count(self, what: str) -> int:
         token, line = self.take(what)
         if not token.isdigit():
-            raise self.error(f"expected {what} (a whole number), found {token!r}", line)
+            raise self.error(f"expected {what} (a whole number), found {_shown(token)}", line)
         return int(token)
 
     def name(self, what: str) -> str:
@@ -169,7 +175,7 @@ def _parse_hierarchy(tokens: _Tokens) -> _Hierarchy:
         if token.upper() == "ROOT":
             raise tokens.error("a second ROOT: CloneMotion reads one skeleton per file; "
                                "export each character to its own file")
-        raise tokens.error(f"expected 'MOTION' after the hierarchy, found {token!r}")
+        raise tokens.error(f"expected 'MOTION' after the hierarchy, found {_shown(token)}")
     return tree
 
 
@@ -205,7 +211,7 @@ def _parse_joint(tokens: _Tokens, tree: _Hierarchy, parent: int) -> None:
             key = token.lower()
             if key not in _CHANNEL_NAMES:
                 raise tokens.error(
-                    f"expected a channel name (Xposition … Zrotation), found {token!r}; "
+                    f"expected a channel name (Xposition … Zrotation), found {_shown(token)}; "
                     f"the CHANNELS line says {count} channels follow", line)
             if _CHANNEL_NAMES[key] in found:
                 raise tokens.error(f"channel {token!r} appears twice for joint {name!r}", line)
@@ -241,7 +247,7 @@ def _parse_joint(tokens: _Tokens, tree: _Hierarchy, parent: int) -> None:
             return
         else:
             raise tokens.error(f"expected 'JOINT', 'End Site' or '}}' in joint {name!r}, "
-                               f"found {token!r}")
+                               f"found {_shown(token)}")
 
 
 def _decode(data: bytes) -> str:
@@ -270,14 +276,14 @@ def _motion_header(data: bytes, start: int, first_line: int, source: str
     (frames_text, frames_line), (time_text, time_line) = lines
     match = re.fullmatch(r"Frames\s*:\s*(\S+)", frames_text, re.IGNORECASE)
     if not match or not match.group(1).isdigit():
-        raise BVHError(source, f"expected 'Frames: <count>', found {frames_text!r}",
+        raise BVHError(source, f"expected 'Frames: <count>', found {_shown(frames_text)}",
                        line=frames_line)
     frames = int(match.group(1))
     match = re.fullmatch(r"Frame\s+Time\s*:\s*(\S+)", time_text, re.IGNORECASE)
     frame_time = _finite_float(match.group(1)) if match else None
     if frame_time is None or frame_time <= 0:
         raise BVHError(source, f"expected 'Frame Time: <seconds>' with a positive time, found "
-                       f"{time_text!r}", line=time_line)
+                       f"{_shown(time_text)}", line=time_line)
     if frames == 0:
         raise BVHError(source, "the file has no frames ('Frames: 0'); export the take again",
                        line=frames_line)
@@ -311,7 +317,7 @@ def _frame_values(body: bytes, frames: int, channel_count: int, first_line: int,
     except InvalidNumber as bad:
         line = first_line + body.count(b"\n", 0, bad.offset)
         raise BVHError(source, f"expected a number in the frame data, found "
-                       f"{bad.token.decode('latin-1')!r}", line=line) from None
+                       f"{_shown(bad.token.decode('latin-1'))}", line=line) from None
     if values.size != frames * channel_count:
         raise _count_error(body, frames, channel_count, first_line, source)
     return values.reshape(frames, channel_count)
@@ -480,7 +486,12 @@ def format_bvh(motion: Motion, *, unit: str | float = "cm",
     if channels is not None and len(channels) != skeleton.joint_count:
         raise MotionError(f"the channel layout names {len(channels)} joints, the motion has "
                           f"{skeleton.joint_count}")
+    if isinstance(unit, str) and unit not in UNITS_M:
+        raise MotionError(f"cannot write in unit {unit!r}; use one of {', '.join(UNITS_M)} or "
+                          "metres per unit")
     unit_m = UNITS_M[unit] if isinstance(unit, str) else float(unit)
+    if not (math.isfinite(unit_m) and unit_m > 0):
+        raise MotionError(f"the unit must be a positive number of metres, not {unit!r}")
     layout = _layout(motion, channels, rotation_order)
     offsets_m = motion.joint_offsets_m
     columns = []

@@ -12,6 +12,9 @@ from clonemotion.errors import MotionError
 from clonemotion.kinematics import Skeleton, forward_kinematics
 
 
+MAX_FPS = 1000.0  # no tracker or display needs more; a typo must not fill the disk
+
+
 @dataclass(frozen=True, eq=False)
 class Motion:
     """Frames sampled at ``fps``: root positions ``(F, 3)`` and local rotations ``(F, J, 4)``.
@@ -82,8 +85,9 @@ class Motion:
         The new frames cover the original duration from t = 0; downsampling does not filter,
         so detail faster than the new rate is lost rather than smoothed.
         """
-        if not (np.isfinite(fps) and fps > 0):
-            raise MotionError(f"cannot resample to {fps} frames per second; give a positive rate")
+        if not (np.isfinite(fps) and 0 < fps <= MAX_FPS):
+            raise MotionError(f"cannot resample to {fps} frames per second; give a rate above "
+                              f"0 and at most {MAX_FPS:g}")
         if fps == self.fps:
             return self
         count = int(np.floor(self.duration_s * fps + 1e-9)) + 1

@@ -202,7 +202,8 @@ def map_to_game(motion: Motion, rig: str | Mapping[str, str] = "auto") -> Mapped
     if short:
         raise SkeletonMappingError(
             f"the bones ending at {', '.join(short)} are shorter than 1 cm after mapping with "
-            f"the {rig_name!r} rig; the map points two game joints at one source joint")
+            f"the {rig_name!r} rig: either the map points two game joints at one source joint "
+            "or the file's length unit is wrong (see --unit)")
     root, quats = pose_from_positions(skeleton, points)
     mapped = Motion(skeleton, motion.fps, root, quats)
     error = np.linalg.norm(mapped.positions_m - points, axis=-1)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import tomlkit
 import tomlkit.exceptions
+from tomlkit.items import Whitespace
 
 from clonemotion.atomicfile import write_atomic
 from clonemotion.errors import SongError
@@ -52,7 +53,7 @@ class SongList:
         path = folder / SONG_LIST_FILE
         if not folder.is_dir():
             raise SongError(folder, "the songs folder does not exist",
-                            hint="check songs.folder in config.toml")
+                            hint="check --folder or the songs.folder setting")
         try:
             text = path.read_text(encoding="utf-8")
         except FileNotFoundError:
@@ -110,7 +111,7 @@ class SongList:
         kept.insert(position - 1, table)
         fresh = tomlkit.aot()
         for item in kept:
-            fresh.append(item)
+            fresh.append(_tidy(item))
         self._document["song"] = fresh
         self._refresh()
 
@@ -134,6 +135,15 @@ class SongList:
 
     def _refresh(self) -> None:
         self.entries = _entries(self.path, self._document)
+
+
+def _tidy(table: tomlkit.items.Table) -> tomlkit.items.Table:
+    """The table without the blank lines after it: appended to an array of tables it gets one
+    again, where keeping them would add a line at every move."""
+    body = table.value.body
+    while body and isinstance(body[-1][1], Whitespace):
+        body.pop()
+    return table
 
 
 def _entries(path: Path, document: tomlkit.TOMLDocument) -> list[Entry]:

@@ -8,6 +8,7 @@ import os
 import re
 import shutil
 import tempfile
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,7 +18,7 @@ import tomlkit
 from scipy.signal import find_peaks
 
 from clonemotion.atomicfile import write_atomic
-from clonemotion.errors import CloneMotionError, SongError
+from clonemotion.errors import CloneMotionError, SongError, SongWarning
 from clonemotion.kinematics import GAME_JOINTS
 from clonemotion.motion import Motion, map_to_game, read_bvh, write_bvh
 from clonemotion.songs.library import SongList
@@ -54,10 +55,10 @@ def check_songs(folder: Path, progress: Progress = _quiet) -> list[CheckResult]:
     return results
 
 
-def _free_id(folder: Path, song_id: str, hint: str) -> SongList:
+def _free_id(folder: Path, song_id: str, hint: str, where: Path | None = None) -> SongList:
     """The song list, once ``song_id`` is known to be a free, valid id in the library."""
     if not SONG_ID.match(song_id):
-        raise SongError(None, f"{song_id!r} is not a song id", hint=hint)
+        raise SongError(where, f"{song_id!r} is not a song id", hint=hint)
     target = folder / song_id
     if target.exists():
         raise SongError(target, "a song with this id is already in the library",
@@ -67,16 +68,22 @@ def _free_id(folder: Path, song_id: str, hint: str) -> SongList:
 
 
 def _install(folder: Path, song_id: str, songs: SongList, fill: Callable[[Path], None],
-             progress: Progress) -> Song:
+             progress: Progress, origin: str) -> Song:
     """Make the song in a staging folder inside the library, check it, move it into place in
-    one rename and list it: the library gets the whole song or nothing."""
+    one rename and list it: the library gets the whole song or nothing. Errors name
+    ``origin`` (what the operator gave) rather than the staging folder."""
     staging = Path(tempfile.mkdtemp(prefix=".incoming-", dir=folder))
     try:
         staged = staging / song_id
         staged.mkdir()
-        fill(staged)
-        progress("checking the song")
-        load_song(staged)
+        try:
+            fill(staged)
+            progress("checking the song")
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", SongWarning)  # shown once, from the library
+                load_song(staged)
+        except SongError as error:
+            raise SongError(None, str(error).replace(str(staged), origin)) from None
         os.replace(staged, folder / song_id)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -94,10 +101,13 @@ def add_song(source: Path, folder: Path, *, max_file_mb: int,
     64 files, and anything :func:`load_song` refuses (music that does not decode included).
     """
     source = Path(source)
+    if not source.is_dir():
+        raise SongError(source, "does not exist or is not a folder", hint="check the path")
     if not (source / SONG_FILE).is_file():
         raise SongError(source, f"is not a song folder (it has no {SONG_FILE})")
     song_id = source.resolve().name
-    songs = _free_id(folder, song_id, "rename the folder with lower-case letters, digits and '-'")
+    songs = _free_id(folder, song_id, "rename the folder with lower-case letters, digits and '-'",
+                     where=source)
     files = _files_to_copy(source, max_file_mb * 1024 * 1024)
 
     def copy(staged: Path) -> None:
@@ -107,7 +117,7 @@ def add_song(source: Path, folder: Path, *, max_file_mb: int,
             destination.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(real, destination)
 
-    return _install(folder, song_id, songs, copy, progress)
+    return _install(folder, song_id, songs, copy, progress, str(source))
 
 
 def _files_to_copy(source: Path, max_bytes: int) -> list[tuple[Path, Path]]:
@@ -118,7 +128,7 @@ def _files_to_copy(source: Path, max_bytes: int) -> list[tuple[Path, Path]]:
             path = Path(directory) / name
             relative = path.relative_to(source)
             real = path.resolve()
-            if root not in real.parents:
+            if real != root and root not in real.parents:
                 raise SongError(path, "is a link that points outside the song folder "
                                 f"(to {real}); it is not copied",
                                 hint="copy the file itself into the folder")
@@ -131,7 +141,7 @@ def _files_to_copy(source: Path, max_bytes: int) -> list[tuple[Path, Path]]:
             if size > max_bytes:
                 raise SongError(path, f"is {size / 1e6:.1f} MB, more than the "
                                 f"{max_bytes / 1e6:.0f} MB a song file may have",
-                                hint="raise songs.max_file_mb in config.toml if it is right")
+                                hint="raise the songs.max_file_mb setting if the file is right")
             files.append((relative, real))
             if len(files) > _MAX_FILES:
                 raise SongError(source, f"holds more than {_MAX_FILES} files; a song needs "
@@ -185,15 +195,14 @@ def detect_tempo_bpm(motion: Motion, low_bpm: float = 70.0, high_bpm: float = 18
 
 
 def slug(title: str) -> str:
-    """A song id from a title: "Chicken Dance!" → "chicken-dance"."""
-    text = re.sub(r"[^a-z0-9]+", "-", title.lower()).strip("-")[:63].strip("-")
-    return text or "song"
+    """A song id from a title: "Chicken Dance!" → "chicken-dance" ("" when nothing is left)."""
+    return re.sub(r"[^a-z0-9]+", "-", title.lower()).strip("-")[:63].strip("-")
 
 
 def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None = None,
                bpm: float | None = None, song_id: str | None = None, artist: str = "unknown",
                unit: str | float = "auto", drop_first_frame: bool = False, fps: float = 60.0,
-               progress: Progress = _quiet) -> Song:
+               progress: Progress = _quiet, rig: str | dict[str, str] = "auto") -> Song:
     """Turn a BVH into a song package in the library and list it.
 
     The rig is mapped onto the game skeleton and resampled to ``fps``; without music a click
@@ -201,18 +210,29 @@ def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None =
     """
     from clonemotion.songs.synth import click_track, write_ogg
 
-    song_id = song_id or slug(title)
+    if not title.strip():
+        raise SongError(None, "the title is empty", hint="give the song a title with --title")
+    if song_id is None:
+        song_id = slug(title)
+        if not song_id:
+            raise SongError(None, f"the title {title!r} has no letters or digits to make a "
+                            "song id from", hint="give one with --id")
     songs = _free_id(folder, song_id, "use lower-case letters, digits and '-' with --id")
+    if music is not None and Path(music).suffix.lower() not in (".ogg", ".wav", ".flac"):
+        raise SongError(music, "music must be an Ogg Vorbis, WAV or FLAC file")
+    if bpm is not None and not 20 <= bpm <= 400:
+        raise SongError(None, f"--bpm {bpm:g} is not a dance tempo",
+                        hint="give one from 20 to 400 beats per minute")
     progress(f"reading {bvh_path}")
     source = read_bvh(bvh_path, unit=unit, drop_first_frame=drop_first_frame).motion
     progress("mapping onto the game skeleton")
-    motion = map_to_game(source).motion.resampled(fps)
+    mapped = map_to_game(source, rig)
+    if mapped.rig == "cmu" and not drop_first_frame:
+        progress("note: CMU conversions add a T-pose as frame 0; --drop-first-frame drops it")
+    motion = mapped.motion.resampled(fps)
     if bpm is None:
-        bpm = detect_tempo_bpm(source)
-        progress(f"tempo found: {bpm:.1f} beats per minute")
-    if not 20 <= bpm <= 400:
-        raise SongError(None, f"a tempo of {bpm:g} beats per minute is not plausible",
-                        hint="give it with --bpm")
+        bpm = round(detect_tempo_bpm(source), 2)
+        progress(f"tempo found: {bpm:g} beats per minute")
 
     def write(staged: Path) -> None:
         write_bvh(staged / "motion.bvh", motion)
@@ -245,7 +265,7 @@ def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None =
         document["motion_options"] = {"unit": "cm"}
         write_atomic(staged / SONG_FILE, tomlkit.dumps(document))
 
-    return _install(folder, song_id, songs, write, progress)
+    return _install(folder, song_id, songs, write, progress, f"the song made from {bvh_path}")
 
 
 CHOREOGRAPHY_FILE = "choreo.toml"

@@ -36,6 +36,7 @@ onto the game skeleton and that the music decodes and lasts as long as the dance
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 import tomllib
@@ -102,7 +103,10 @@ class _Checker:
             default: Any = None) -> Any:
         if key not in self.table:
             if required:
-                raise self.fail(key, "is missing", hint=f"add {key} = … to the file")
+                typo = difflib.get_close_matches(key, list(self.table), n=1)
+                hint = (f"the file has {self.prefix}{typo[0]}: a typo?" if typo
+                        else f"add {key} = … to the file")
+                raise self.fail(key, "is missing", hint=hint)
             return default
         value = self.table[key]
         kinds = kind if isinstance(kind, tuple) else (kind,)
@@ -228,6 +232,9 @@ def _check_media(song: Song, path: Path) -> Song:
     except (RuntimeError, soundfile.LibsndfileError) as error:
         raise SongError(path, f"music: {song.music_file.name} does not decode ({error})",
                         hint="convert it to Ogg Vorbis or WAV") from None
+    if info.frames <= 0:
+        raise SongError(path, f"music: {song.music_file.name} holds no audio (is it cut off?)",
+                        hint="copy or convert the file again")
     music_s = info.frames / info.samplerate
     dance_end_s = song.offset_s + motion.duration_s
     if dance_end_s > music_s + 0.5:
