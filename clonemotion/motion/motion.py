@@ -11,7 +11,6 @@ from scipy.spatial.transform import Rotation
 from clonemotion.errors import MotionError
 from clonemotion.kinematics import Skeleton, forward_kinematics
 
-
 MAX_FPS = 1000.0  # no tracker or display needs more; a typo must not fill the disk
 
 
