@@ -44,6 +44,10 @@ class ConfigError(CloneMotionError):
     """A setting in config.toml (or given on the command line) is missing, unknown or invalid."""
 
 
+class BodyError(CloneMotionError):
+    """A body's measurements are impossible for a person (zero, negative, absurd proportions)."""
+
+
 class MotionError(CloneMotionError):
     """A motion cannot be used as asked (for example resampled to an impossible rate)."""
 

@@ -18,6 +18,7 @@ Conventions, fixed here and used everywhere in CloneMotion:
   (``"ZXY"`` = rotate about Z, then the new X, then the new Y), i.e. scipy's upper-case orders.
 """
 
+from clonemotion.kinematics.body import Body
 from clonemotion.kinematics.fk import forward_kinematics, global_rotation_matrices
 from clonemotion.kinematics.game import (
     FIXED_PARTS,
@@ -36,6 +37,7 @@ from clonemotion.kinematics.rotations import (
 from clonemotion.kinematics.skeleton import Skeleton
 
 __all__ = [
+    "Body",
     "FIXED_PARTS",
     "GAME_JOINTS",
     "MOVABLE_PARTS",
