@@ -7,6 +7,7 @@ Figures per file (``<file>`` is the corpus file name without ``.bvh``):
 - ``parse_plus_fk.<file>``: both together, ms;
 - ``pymotion_load.<file>``, ``pymotion_fk_per_frame.<file>``, ``pymotion_fk.<file>``: the peer's
   BVH load (with its conversion to quaternions) and its matrix FK on the same file;
+- ``fk_speed_vs_pymotion_fk.<file>``: their FK time / ours (FK alone, > 1 x: ours faster);
 - ``parse_plus_fk_vs_pymotion_fk.<file>``: pymotion FK time / our parse + FK time (the goal is
   ≥ 1 x: our whole load and FK no slower than their FK alone);
 - ``parse_plus_fk_vs_pymotion_load_plus_fk.<file>``: the same for the whole job on both sides;
@@ -37,7 +38,7 @@ FILES = (
 )
 
 
-def _ours(path: Path, drop: bool) -> tuple[list[Figure], np.ndarray, float]:
+def _ours(path: Path, drop: bool) -> tuple[list[Figure], np.ndarray, float, float]:
     key = path.stem
     bvh = read_bvh(path, drop_first_frame=drop)
     motion = bvh.motion
@@ -63,11 +64,11 @@ def _ours(path: Path, drop: bool) -> tuple[list[Figure], np.ndarray, float]:
         Figure(f"game_mapping.{key}", mapping_s * 1e3, "ms"),
         Figure(f"game_mapping_error_max.{key}", mapped.error_max_m * 100, "cm"),
     ]
-    return figures, fk(), both_s
+    return figures, fk(), both_s, fk_s
 
 
 def _pymotion(path: Path, drop: bool, ours_positions: np.ndarray, ours_both_s: float,
-              unit_m: float, joint_rows: np.ndarray) -> list[Figure]:
+              ours_fk_s: float, unit_m: float, joint_rows: np.ndarray) -> list[Figure]:
     from pymotion.io.bvh import BVH
     from pymotion.ops.skeleton import fk
 
@@ -94,6 +95,7 @@ def _pymotion(path: Path, drop: bool, ours_positions: np.ndarray, ours_both_s: f
         Figure(f"pymotion_load.{key}", load_s * 1e3, "ms"),
         Figure(f"pymotion_fk_per_frame.{key}", fk_s / frames * 1e6, "us"),
         Figure(f"pymotion_fk.{key}", fk_s * 1e3, "ms"),
+        Figure(f"fk_speed_vs_pymotion_fk.{key}", fk_s / ours_fk_s, "x"),
         Figure(f"parse_plus_fk_vs_pymotion_fk.{key}", fk_s / ours_both_s, "x"),
         Figure(f"parse_plus_fk_vs_pymotion_load_plus_fk.{key}", (load_s + fk_s) / ours_both_s,
                "x"),
@@ -111,10 +113,10 @@ def run(corpus: Path) -> list[Figure]:
         path = corpus / "bvh" / name
         if not path.is_file():
             continue
-        ours, positions, both_s = _ours(path, drop)
+        ours, positions, both_s, fk_s = _ours(path, drop)
         figures += ours
         bvh = read_bvh(path, drop_first_frame=drop)
         joint_rows = np.flatnonzero(~bvh.motion.skeleton.is_end)
         if peer:
-            figures += _pymotion(path, drop, positions, both_s, bvh.unit_m, joint_rows)
+            figures += _pymotion(path, drop, positions, both_s, fk_s, bvh.unit_m, joint_rows)
     return figures
