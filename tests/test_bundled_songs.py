@@ -59,10 +59,10 @@ def test_music_is_what_the_recipe_renders(song_id):
 
 def touches(song_id: str) -> list[tuple[float, str, str]]:
     """(beat, joint, target) of every touch the choreography asks for, phrases played out."""
-    from clonemotion.songs.choreo import _key_entries
+    from clonemotion.songs.choreo import key_entries
 
     document = tomllib.loads((SONGS / song_id / "choreo.toml").read_text())
-    return [(entry["beat"], joint, target) for _, entry in _key_entries(None, document)
+    return [(entry["beat"], joint, target) for _, entry in key_entries(None, document)
             for joint, target in entry.get("touch", [])]
 
 

@@ -12,7 +12,7 @@ import pytest
 from clonemotion.motion import Motion, map_to_game, read_bvh
 from clonemotion.retarget import detect_contacts
 from clonemotion.retarget.contacts import candidate_pairs
-from clonemotion.songs.choreo import _key_entries, load_choreography
+from clonemotion.songs.choreo import key_entries, load_choreography
 
 SONGS = Path(__file__).resolve().parents[1] / "songs"
 BUNDLED = ["first-steps", "neon-shuffle", "thunder-stomp"]
@@ -34,7 +34,7 @@ def test_every_authored_touch_is_found_at_its_beat(song_id):
     motion = load_choreography(folder / "choreo.toml")
     contacts = detect_contacts(motion)
     frames_per_beat = 60.0 / document["bpm"] * motion.fps
-    for _, entry in _key_entries(None, document):
+    for _, entry in key_entries(None, document):
         for joint, target in entry.get("touch", []):
             frame = int(round(entry["beat"] * frames_per_beat))
             found = [c for c in contacts if {c.part, c.other} == {joint, target}

@@ -408,7 +408,7 @@ def _bend_limb(skeleton: Skeleton, quats: np.ndarray, positions: np.ndarray,
 
 # --------------------------------------------------------------------------- compiling
 
-def _key_entries(source: str | None, document: Mapping[str, Any]
+def key_entries(source: str | None, document: Mapping[str, Any]
                  ) -> list[tuple[str, dict[str, Any]]]:
     """Every key of the dance with where it was written: the ``[[key]]`` entries (which must be
     in beat order) and the keys of each ``[[play]]`` of a phrase, shifted to where it plays,
@@ -497,7 +497,7 @@ def parse_choreography(document: Mapping[str, Any], source: str | None = None) -
                         hint=f"a dance lasts at most {MAX_DURATION_S / 60:g} minutes at up to "
                              f"{MAX_FPS:g} frames per second")
     poses = _Poses(source, document.get("poses"))
-    entries = _key_entries(source, document)
+    entries = key_entries(source, document)
     if not entries:
         raise top.error("no keys: a choreography needs at least one [[key]] with a beat, or "
                         "a [[play]] of a phrase")
