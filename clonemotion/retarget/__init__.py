@@ -2,5 +2,6 @@
 player's body, keeping its intra-body contacts."""
 
 from clonemotion.retarget.contacts import Contact, detect_contacts
+from clonemotion.retarget.posture import Retargeted, copy_onto, retarget
 
-__all__ = ["Contact", "detect_contacts"]
+__all__ = ["Contact", "Retargeted", "copy_onto", "detect_contacts", "retarget"]
