@@ -133,6 +133,19 @@ def build_parser() -> argparse.ArgumentParser:
                           help="map a game joint to a source joint by name; repeat as needed")
     imported.set_defaults(handler=_songs_import)
 
+    retarget = commands.add_parser(
+        "retarget", help="a song's dance on a player's body, its contacts kept")
+    retarget.add_argument("song", help="the song's id (in the songs folder) or its folder")
+    who = retarget.add_mutually_exclusive_group(required=True)
+    who.add_argument("--height", type=float, help="the player's height in metres")
+    who.add_argument("--body", type=Path, help="a TOML file of segment lengths in metres "
+                     "(the fields of clonemotion.kinematics.Body)")
+    retarget.add_argument("--output", type=Path,
+                          help="the BVH to write (default: SONG-HEIGHTm.bvh here)")
+    retarget.add_argument("--folder", type=Path, help="the songs folder (default: the "
+                          "songs.folder setting)")
+    retarget.set_defaults(handler=_retarget)
+
     bench = commands.add_parser("bench", help="run the benchmarks (name: value unit lines)")
     bench.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     bench.add_argument("--corpus", type=Path, help="the real-data corpus folder (default: "
@@ -393,6 +406,52 @@ def _songs_import(args: argparse.Namespace) -> int:
                       rig=dict(args.joint_map) if args.joint_map else args.rig)
     print(f"imported {song.id}: {song.title}, {song.bpm:.1f} bpm, "
           f"{song.motion_duration_s:.1f} s")
+    return 0
+
+
+def _read_body(path: Path):
+    import tomllib
+
+    from clonemotion.kinematics import Body
+
+    try:
+        document = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such body file") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+        raise ConfigError(f"{path}: cannot be read as TOML ({error})") from None
+    fields = list(Body.__dataclass_fields__)
+    missing = [f for f in fields if f not in document]
+    unknown = sorted(set(document) - set(fields))
+    if missing or unknown:
+        raise ConfigError(f"{path}: a body file gives exactly {', '.join(fields)} in metres"
+                          + (f"; missing {', '.join(missing)}" if missing else "")
+                          + (f"; unknown {', '.join(unknown)}" if unknown else ""))
+    return Body(**document)
+
+
+def _retarget(args: argparse.Namespace) -> int:
+    from clonemotion.kinematics import Body
+    from clonemotion.motion import write_bvh
+    from clonemotion.retarget import retarget
+    from clonemotion.songs import load_song
+    from clonemotion.songs.derived import reference_motion, song_contacts
+
+    folder = Path(args.song) if Path(args.song).is_dir() else _song_folder(args, args.song)
+    song = load_song(folder, check_media=False)
+    body = Body.from_stature(args.height) if args.body is None else _read_body(args.body)
+    reference = reference_motion(song)
+    result = retarget(reference, body, song_contacts(song, reference))
+    output = args.output or Path(f"{song.id}-{body.stature_m:.2f}m.bvh")
+    write_bvh(output, result.motion)
+    met = sum(result.met)
+    print(f"{song.id} on a body {body.stature_m:.2f} m tall: {met} of {len(result.contacts)} "
+          f"contacts met (within 5 mm); wrote {output}")
+    for contact, miss in zip(result.contacts, result.misses_m):
+        if miss > 0.005:
+            start_s, end_s = contact.times_s(reference.fps)
+            print(f"  not met: {contact.part} on {contact.other} at {start_s:.2f}-{end_s:.2f} s, "
+                  f"{miss * 100:.1f} cm off")
     return 0
 
 

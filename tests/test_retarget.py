@@ -45,6 +45,7 @@ def test_hand_and_foot_contacts_are_met_within_5_mm(retargeted, song, scale):
 
 @pytest.mark.parametrize("song, scale", CASES)
 def test_frames_far_from_contacts_keep_their_joint_angles(retargeted, song, scale):
+    # Planted feet move the body over the floor, never a joint angle.
     reference, result = retargeted[song, scale]
     near = np.zeros(reference.frame_count, dtype=bool)
     half_second = int(0.5 * reference.fps)
@@ -80,3 +81,104 @@ def test_copying_scales_segments_and_the_path():
     np.testing.assert_allclose(copied.root_positions_m, reference.root_positions_m * ratio)
     new_lengths = dict(zip(GAME_JOINTS, copied.skeleton.bone_lengths_m))
     assert new_lengths["left_elbow"] == pytest.approx(body.upper_arm_m)
+
+
+def sole_heights(motion) -> np.ndarray:
+    soles = [GAME_JOINTS.index(j) for j in ("left_foot", "right_foot", "left_foot_end",
+                                           "right_foot_end")]
+    return motion.positions_m[:, soles, 1]
+
+
+@pytest.mark.parametrize("song, scale", CASES)
+def test_feet_stay_on_the_floor_and_planted_feet_do_not_slide(retargeted, song, scale):
+    reference, result = retargeted[song, scale]
+    assert sole_heights(result.motion).min() >= -1e-9
+    copied = copy_onto(reference, Body.from_stature(scale * REFERENCE_STATURE_M))
+    assert result.plants
+    for motion, limit in ((result.motion, 0.003), (copied, None)):
+        slides = []
+        for foot, start, end in result.plants:
+            ground = motion.positions_m[start:end + 1, GAME_JOINTS.index(foot)][:, [0, 2]]
+            slides.append(np.linalg.norm(ground - ground[0], axis=1).max())
+        if limit is None:
+            assert max(slides) > 0.005  # without the correction the feet would slide
+        else:
+            assert max(slides) < limit
+
+
+def test_unreachable_contacts_end_with_the_limb_stretched_toward_them():
+    import dataclasses
+    import tomllib
+
+    from clonemotion.songs.choreo import compile_choreography
+
+    dance = compile_choreography(tomllib.loads("""
+bpm = 60
+beats = 4
+[[key]]
+beat = 0
+[[key]]
+beat = 2
+right_shoulder = [0, 40, -60]
+touch = [["right_hand", "left_hip"]]
+ease = "hold"
+"""))
+    measured = dataclasses.asdict(Body.from_stature(REFERENCE_STATURE_M))
+    measured["upper_arm_m"] *= 0.55
+    measured["forearm_m"] *= 0.55
+    result = retarget(dance, Body(**measured))
+    contact = next(c for c in result.contacts if (c.part, c.other) == ("right_hand", "left_hip"))
+    miss = result.misses_m[result.contacts.index(contact)]
+    assert miss > 0.05  # the short arm cannot get there
+    frame = contact.end_frame
+    at = {name: result.motion.positions_m[frame, GAME_JOINTS.index(name)]
+          for name in ("right_shoulder", "right_elbow", "right_hand", "left_hip")}
+    upper = at["right_elbow"] - at["right_shoulder"]
+    lower = at["right_hand"] - at["right_elbow"]
+    toward = at["left_hip"] - at["right_shoulder"]
+    cosine = lambda a, b: np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b)  # noqa: E731
+    assert cosine(upper, lower) > 0.999 and cosine(upper, toward) > 0.99
+
+
+def test_retarget_command_on_a_bundled_song(tmp_path, capsys):
+    from clonemotion.cli import main
+    from clonemotion.motion import read_bvh
+
+    output = tmp_path / "small.bvh"
+    assert main(["retarget", "thunder-stomp", "--folder", str(SONGS), "--height", "1.45",
+                 "--output", str(output)]) == 0
+    out = capsys.readouterr().out
+    assert "thunder-stomp on a body 1.45 m tall: 50 of 50 contacts met" in out
+    motion = read_bvh(output, unit="cm").motion
+    assert motion.frame_count == load_choreography(SONGS / "thunder-stomp" /
+                                                   "choreo.toml").frame_count
+
+
+def test_retarget_command_on_an_imported_corpus_dance(corpus, tmp_path, capsys):
+    from clonemotion.cli import main
+
+    path = corpus / "bvh" / "cmu_143_34.bvh"
+    if not path.is_file():
+        pytest.skip(f"{path} is not in this copy of the corpus")
+    library = tmp_path / "songs"
+    library.mkdir()
+    assert main(["songs", "--folder", str(library), "import-bvh", str(path), "--title",
+                 "Chicken Dance", "--drop-first-frame"]) == 0
+    body = tmp_path / "player.toml"
+    body.write_text("\n".join(f"{name} = {value}" for name, value in
+                              __import__("dataclasses").asdict(Body.from_stature(1.9)).items()))
+    capsys.readouterr()
+    assert main(["retarget", "chicken-dance", "--folder", str(library), "--body", str(body),
+                 "--output", str(tmp_path / "out.bvh")]) == 0
+    out = capsys.readouterr().out
+    assert "chicken-dance on a body 1.90 m tall:" in out and (tmp_path / "out.bvh").is_file()
+    assert (library / "chicken-dance" / ".cache").is_dir()  # contacts kept with the song
+
+
+def test_a_bad_body_file_is_one_clear_error(tmp_path, capsys):
+    from clonemotion.cli import main
+
+    body = tmp_path / "player.toml"
+    body.write_text("upper_arm_m = 0.3\n")
+    assert main(["retarget", "first-steps", "--folder", str(SONGS), "--body", str(body)]) == 1
+    assert "missing" in capsys.readouterr().err

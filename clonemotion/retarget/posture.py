@@ -14,6 +14,9 @@
 3. The changes of the limbs' local rotations at those frames (rotation vectors relative to the
    copied pose) are spread to the neighbouring frames by the multilevel B-spline, and decay to
    none 4 lattice spacings from the nearest contact (0.5 s by default).
+4. The ground, which the paper leaves to a conventional method: while the reference holds a
+   foot planted, the body is shifted over the floor so that foot stays put (no joint angle
+   changes for it), and wherever a foot would sink below the floor the body is lifted.
 
 Each joint's change keeps as much of its copied rotation as it can: the bone swings the
 shortest way to its new direction, the hand or foot keeps its world orientation.
@@ -27,10 +30,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from clonemotion.kinematics.body import Body
-from clonemotion.kinematics.fk import global_rotation_matrices
 from clonemotion.kinematics.game import FIXED_PARTS, GAME_JOINTS
 from clonemotion.kinematics.ik import two_bone_ik
-from clonemotion.kinematics.rotations import swing_quats
+from clonemotion.kinematics.rotations import quat_multiply, swing_quats
 from clonemotion.motion.mba import multilevel_bspline
 from clonemotion.motion.motion import Motion
 from clonemotion.retarget.contacts import Contact, detect_contacts
@@ -50,11 +52,13 @@ for _side in ("left", "right"):
 
 @dataclass(frozen=True)
 class Retargeted:
-    """The retargeted motion and, per contact, how far it ended from the reference's."""
+    """The retargeted motion, per contact how far it ended from the reference's, and the
+    intervals where a planted foot was held in place."""
 
     motion: Motion
     contacts: tuple[Contact, ...]
     misses_m: tuple[float, ...]
+    plants: tuple[tuple[str, int, int], ...] = ()  # (ankle, first frame, last frame) held still
 
     @property
     def met(self) -> tuple[bool, ...]:
@@ -85,10 +89,13 @@ def retarget(reference: Motion, body: Body, contacts: list[Contact] | None = Non
     copied = copy_onto(reference, body)
     skeleton = copied.skeleton
     reference_positions = reference.positions_m
-    positions, matrices = global_rotation_matrices(skeleton, copied.root_positions_m,
-                                                   copied.local_quats)
-    claimed: dict[str, np.ndarray] = {}  # limb root → frames already solved for that limb
-    changes: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}  # joint → (frames, quats)
+    positions = copied.positions_m
+    world = _world_quats(skeleton, copied.local_quats)  # (F, J, 4), sliced per contact
+    claimed = {chain[0]: np.zeros(copied.frame_count, dtype=bool)  # limb root → frames solved
+               for chain in _LIMB.values()}
+    # Gather every limb's goals first, then solve each part in one batch: middle joints
+    # (elbows, knees) first, so a hand touching a knee can follow where the knee went.
+    wanted: dict[str, list] = {}  # part → [(frames, goals, partner, offsets)]
     for contact in sorted(contacts, key=_priority):
         frames = np.arange(contact.start_frame, contact.end_frame + 1)
         moving = [p for p in (contact.part, contact.other) if p in _LIMB and
@@ -108,25 +115,96 @@ def retarget(reference: Motion, body: Body, contacts: list[Contact] | None = Non
             centre_new = positions[frames][:, roots].mean(axis=1)
             centre_ref = ref[:, roots].mean(axis=1)
             goals = {p: centre_new + alpha * (ref[:, _INDEX[p]] - centre_ref) for p in moving}
-        reached: dict[str, np.ndarray] = {}
-        # A middle joint (elbow, knee) goes first, so the other part can follow where it went.
-        for part in sorted(moving, key=lambda p: p != _LIMB[p][1]):
-            limb_root = _LIMB[part][0]
-            free = ~np.isin(frames, claimed.get(limb_root, np.zeros(0, dtype=np.intp)))
+        for part in moving:
+            free = ~claimed[_LIMB[part][0]][frames]
             if not free.any():
                 continue
-            goal = goals[part]
             partner = contact.other if part == contact.part else contact.part
-            if partner in reached:
-                goal = reached[partner] + alpha * (ref[:, _INDEX[part]] - ref[:, _INDEX[partner]])
-            quats, at = _solve_limb(skeleton, positions, matrices, frames[free], part, goal[free])
-            for joint, new in quats.items():
-                changes.setdefault(joint, []).append((frames[free], new))
-            reached[part] = positions[frames, _INDEX[part]].copy()
-            reached[part][free] = at
-            claimed[limb_root] = np.union1d(claimed.get(limb_root, frames[:0]), frames[free])
-    final = _spread(copied, changes, spacing_s)
-    return Retargeted(final, tuple(contacts), _misses(final, reference, contacts))
+            follows = (part != _LIMB[part][1] and partner in goals
+                       and partner == _LIMB[partner][1])
+            offset = alpha * (ref[free][:, _INDEX[part]] - ref[free][:, _INDEX[partner]])
+            wanted.setdefault(part, []).append(
+                (frames[free], goals[part][free], partner if follows else None, offset))
+            claimed[_LIMB[part][0]][frames[free]] = True
+    reached = positions.copy()
+    changes: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}  # joint → (frames, quats)
+    for part in sorted(wanted, key=lambda p: p != _LIMB[p][1]):
+        frames = np.concatenate([f for f, _, _, _ in wanted[part]])
+        goal = np.concatenate([
+            reached[f, _INDEX[partner]] + offset if partner is not None else g
+            for f, g, partner, offset in wanted[part]])
+        quats, at = _solve_limb(skeleton, positions, world, frames, part, goal)
+        for joint, new in quats.items():
+            changes.setdefault(joint, []).append((frames, new))
+        reached[frames, _INDEX[part]] = at
+    plants = _plants(reference)
+    final = _on_the_floor(_planted(_spread(copied, changes, spacing_s), plants))
+    held = tuple((foot, int(frames[0]), int(frames[-1])) for foot, frames in plants)
+    return Retargeted(final, tuple(contacts), _misses(final, reference, contacts), held)
+
+
+PLANT_SPEED_M_S = 0.15
+PLANT_HEIGHT_M = 0.03
+_FEET = ("left_foot", "right_foot")
+_SOLES = ("left_foot", "right_foot", "left_foot_end", "right_foot_end")
+
+
+def _plants(reference: Motion) -> list[tuple[str, np.ndarray]]:
+    """(ankle, frames) where the reference holds a foot still on the floor: the ball of the
+    foot below 3 cm and slower than 0.15 m/s, for at least 0.1 s."""
+    positions = reference.positions_m
+    plants = []
+    for foot in _FEET:
+        ball = positions[:, _INDEX[foot + "_end"]]
+        speed = np.linalg.norm(np.gradient(ball, axis=0), axis=-1) * reference.fps
+        still = np.zeros(len(ball) + 2, dtype=bool)
+        still[1:-1] = (speed < PLANT_SPEED_M_S) & (ball[:, 1] < PLANT_HEIGHT_M)
+        edges = np.diff(still.astype(np.int8))
+        for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)):
+            if stop - start >= 0.1 * reference.fps:
+                plants.append((foot, np.arange(start, stop)))
+    return plants
+
+
+def _planted(motion: Motion, plants: list[tuple[str, np.ndarray]]) -> Motion:
+    """Move the body over the floor so planted feet do not slide.
+
+    The paper leaves contacts with the environment to a conventional method; this one changes
+    no joint angle: while a foot is planted the root is shifted so that foot stays where it was
+    put down, and between plants the shift glides linearly from one plant's to the next.
+    """
+    if not plants:
+        return motion
+    positions = motion.positions_m
+    shift = np.zeros((motion.frame_count, 2))
+    known = np.zeros(motion.frame_count, dtype=bool)
+    for foot, frames in sorted(plants, key=lambda plant: plant[1][0]):
+        frames = frames[~known[frames]]  # in double support the first foot down leads
+        if len(frames) == 0:
+            continue
+        set_before = np.flatnonzero(known[: frames[0]])
+        start_shift = shift[set_before[-1]] if len(set_before) else np.zeros(2)
+        ground = positions[frames][:, _INDEX[foot]][:, [0, 2]]
+        shift[frames] = start_shift - (ground - ground[0])
+        known[frames] = True
+    set_frames = np.flatnonzero(known)
+    for axis in range(2):
+        shift[:, axis] = np.interp(np.arange(motion.frame_count), set_frames,
+                                   shift[set_frames, axis])
+    root = motion.root_positions_m.copy()
+    root[:, [0, 2]] += shift
+    return Motion(motion.skeleton, motion.fps, root, motion.local_quats)
+
+
+def _on_the_floor(motion: Motion) -> Motion:
+    """Lift the body in the frames where a foot would sink below the floor."""
+    lowest = motion.positions_m[:, [_INDEX[j] for j in _SOLES], 1].min(axis=1)
+    sink = np.minimum(lowest, 0.0)
+    if not sink.any():
+        return motion
+    root = motion.root_positions_m.copy()
+    root[:, 1] -= sink
+    return Motion(motion.skeleton, motion.fps, root, motion.local_quats)
 
 
 def _priority(contact: Contact) -> tuple[int, int, int]:
@@ -142,31 +220,44 @@ def _priority(contact: Contact) -> tuple[int, int, int]:
             -(contact.end_frame - contact.start_frame), contact.start_frame)
 
 
-def _solve_limb(skeleton, positions, matrices, frames, part, goal
+def _world_quats(skeleton, local_quats: np.ndarray) -> np.ndarray:
+    """Every joint's world rotation ``(F, J, 4)``, composed level by level."""
+    world = np.empty_like(local_quats)
+    world[:, 0] = local_quats[:, 0]
+    for level in skeleton.levels:
+        world[:, level] = quat_multiply(world[:, skeleton.parents[level]], local_quats[:, level])
+    return world
+
+
+def _conjugate(quats: np.ndarray) -> np.ndarray:
+    """The inverse of unit quaternions."""
+    return quats * np.array([-1.0, -1.0, -1.0, 1.0])
+
+
+def _solve_limb(skeleton, positions, world, frames, part, goal
                 ) -> tuple[dict[int, np.ndarray], np.ndarray]:
     """New local rotations of the limb's joints that put ``part`` on ``goal``, and where the
     part ends up (on the goal, or as near as the limb reaches)."""
     root, mid, end, _ = (_INDEX[j] for j in _LIMB[part])
     part_index = _INDEX[part]
     p = positions[frames]
-    world = {j: Rotation.from_matrix(matrices[frames, j]) for j in (root, mid, end)}
-    above_root = Rotation.from_matrix(matrices[frames, skeleton.parents[root]])
+    w = world[frames]
+    above_root = _conjugate(w[:, skeleton.parents[root]])
     if part_index == mid:  # the root swings so the middle joint points at the goal
         new_mid = p[:, root] + _unit(goal - p[:, root]) * skeleton.bone_lengths_m[mid]
-        turned = Rotation.from_quat(swing_quats(p[:, mid] - p[:, root], new_mid - p[:, root]))
-        return {root: (above_root.inv() * turned * world[root]).as_quat()}, new_mid
+        turned = swing_quats(p[:, mid] - p[:, root], new_mid - p[:, root])
+        return {root: quat_multiply(above_root, quat_multiply(turned, w[:, root]))}, new_mid
     tip_offset = p[:, part_index] - p[:, end]  # the hand or foot keeps its world orientation
     new_mid, new_end = two_bone_ik(p[:, root], p[:, mid], p[:, end], goal - tip_offset,
                                    p[:, mid] - p[:, root],
                                    lengths_m=(skeleton.bone_lengths_m[mid],
                                               skeleton.bone_lengths_m[end]))
-    root_world = Rotation.from_quat(swing_quats(p[:, mid] - p[:, root],
-                                                new_mid - p[:, root])) * world[root]
-    mid_world = Rotation.from_quat(swing_quats(p[:, end] - p[:, mid],
-                                               new_end - new_mid)) * world[mid]
-    quats = {root: (above_root.inv() * root_world).as_quat(),
-             mid: (root_world.inv() * mid_world).as_quat(),
-             end: (mid_world.inv() * world[end]).as_quat()}
+    root_world = quat_multiply(swing_quats(p[:, mid] - p[:, root], new_mid - p[:, root]),
+                               w[:, root])
+    mid_world = quat_multiply(swing_quats(p[:, end] - p[:, mid], new_end - new_mid), w[:, mid])
+    quats = {root: quat_multiply(above_root, root_world),
+             mid: quat_multiply(_conjugate(root_world), mid_world),
+             end: quat_multiply(_conjugate(mid_world), w[:, end])}
     return quats, new_end + tip_offset
 
 
@@ -177,20 +268,27 @@ def _unit(vectors: np.ndarray) -> np.ndarray:
 
 def _spread(copied: Motion, changes: dict[int, list[tuple[np.ndarray, np.ndarray]]],
             spacing_s: float) -> Motion:
-    """Spread each joint's changes at its constrained frames to all frames (displacement map)."""
+    """Spread each joint's changes at its constrained frames to all frames (displacement map);
+    joints constrained at the same frames share one multilevel B-spline of 3 channels each."""
     quats = copied.local_quats.copy()
     times = copied.times_s
+    groups: dict[bytes, list[tuple[int, np.ndarray, np.ndarray]]] = {}
     for joint, entries in changes.items():
         frames = np.concatenate([f for f, _ in entries])
         new = np.concatenate([q for _, q in entries])
         frames, first = np.unique(frames, return_index=True)
-        new = new[first]
         base = Rotation.from_quat(copied.local_quats[frames, joint])
-        delta = (base.inv() * Rotation.from_quat(new)).as_rotvec()
-        curve = multilevel_bspline(times, times[frames], delta, coarsest_spacing_s=spacing_s,
-                                   max_levels=12, tolerance=1e-7)
-        quats[:, joint] = (Rotation.from_quat(copied.local_quats[:, joint])
-                           * Rotation.from_rotvec(curve)).as_quat()
+        delta = (base.inv() * Rotation.from_quat(new[first])).as_rotvec()
+        groups.setdefault(frames.tobytes(), []).append((joint, frames, delta))
+    for members in groups.values():
+        frames = members[0][1]
+        deltas = np.concatenate([delta for _, _, delta in members], axis=1)
+        curves = multilevel_bspline(times, times[frames], deltas, coarsest_spacing_s=spacing_s,
+                                    max_levels=12, tolerance=1e-7)
+        for number, (joint, _, _) in enumerate(members):
+            curve = curves[:, 3 * number: 3 * number + 3]
+            quats[:, joint] = quat_multiply(copied.local_quats[:, joint],
+                                            Rotation.from_rotvec(curve).as_quat())
     return Motion(copied.skeleton, copied.fps, copied.root_positions_m, quats)
 
 
