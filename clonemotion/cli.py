@@ -445,10 +445,13 @@ def _retarget(args: argparse.Namespace) -> int:
     output = args.output or Path(f"{song.id}-{body.stature_m:.2f}m.bvh")
     write_bvh(output, result.motion)
     met = sum(result.met)
+    superseded = sum(result.superseded)
     print(f"{song.id} on a body {body.stature_m:.2f} m tall: {met} of {len(result.contacts)} "
-          f"contacts met (within 5 mm); wrote {output}")
-    for contact, miss in zip(result.contacts, result.misses_m):
-        if miss > 0.005:
+          f"contacts met (within 5 mm)"
+          + (f", {superseded} left to another contact of the same limbs" if superseded else "")
+          + f"; wrote {output}")
+    for contact, miss, left in zip(result.contacts, result.misses_m, result.superseded):
+        if miss > 0.005 and not left:
             start_s, end_s = contact.times_s(reference.fps)
             print(f"  not met: {contact.part} on {contact.other} at {start_s:.2f}-{end_s:.2f} s, "
                   f"{miss * 100:.1f} cm off")

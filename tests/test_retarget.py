@@ -38,8 +38,8 @@ def limb_end(part: str) -> bool:
 def test_hand_and_foot_contacts_are_met_within_5_mm(retargeted, song, scale):
     reference, result = retargeted[song, scale]
     assert len(result.contacts) > 20
-    for contact, miss in zip(result.contacts, result.misses_m):
-        if limb_end(contact.part) and limb_end(contact.other):
+    for contact, miss, superseded in zip(result.contacts, result.misses_m, result.superseded):
+        if limb_end(contact.part) and limb_end(contact.other) and not superseded:
             assert miss <= MET_TOLERANCE_M, (contact, miss)
 
 
@@ -148,7 +148,8 @@ def test_retarget_command_on_a_bundled_song(tmp_path, capsys):
     assert main(["retarget", "thunder-stomp", "--folder", str(SONGS), "--height", "1.45",
                  "--output", str(output)]) == 0
     out = capsys.readouterr().out
-    assert "thunder-stomp on a body 1.45 m tall: 50 of 50 contacts met" in out
+    assert "thunder-stomp on a body 1.45 m tall: 50 of 50 contacts met (within 5 mm), " \
+        "6 left to another contact of the same limbs" in out
     motion = read_bvh(output, unit="cm").motion
     assert motion.frame_count == load_choreography(SONGS / "thunder-stomp" /
                                                    "choreo.toml").frame_count
@@ -182,3 +183,26 @@ def test_a_bad_body_file_is_one_clear_error(tmp_path, capsys):
     body.write_text("upper_arm_m = 0.3\n")
     assert main(["retarget", "first-steps", "--folder", str(SONGS), "--body", str(body)]) == 1
     assert "missing" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["cmu_143_34.bvh", "cmu_143_35.bvh",
+                                  "bandai_dance-short_normal_001.bvh"])
+def test_real_dances_keep_their_contacts_on_other_bodies(corpus, name):
+    from clonemotion.kinematics.body import skeleton_stature_m
+    from clonemotion.motion import map_to_game, read_bvh
+
+    path = corpus / "bvh" / name
+    if not path.is_file():
+        pytest.skip(f"{path} is not in this copy of the corpus")
+    reference = map_to_game(read_bvh(path, drop_first_frame=name.startswith("cmu")).motion).motion
+    stature = skeleton_stature_m(reference.skeleton)
+    for scale in (0.8, 1.25):
+        result = retarget(reference, Body.from_stature(scale * stature))
+        for contact, miss, superseded in zip(result.contacts, result.misses_m,
+                                             result.superseded):
+            if limb_end(contact.part) and limb_end(contact.other) and not superseded:
+                assert miss <= MET_TOLERANCE_M, (contact, miss)
+        solved = [met for met, left in zip(result.met, result.superseded) if not left]
+        assert sum(solved) >= 0.8 * len(solved)
+        assert angular_speed(result.motion).max() <= 1.2 * angular_speed(reference).max()
+        assert sole_heights(result.motion).min() >= -1e-9

@@ -102,5 +102,12 @@ class Body:
         return game_skeleton(lengths)
 
 
+def skeleton_stature_m(skeleton: Skeleton) -> float:
+    """The standing height of a game skeleton, measured as :attr:`Body.stature_m` is."""
+    lengths = dict(zip(skeleton.names, skeleton.bone_lengths_m))
+    return float(0.5 * lengths["left_foot_end"] + lengths["left_foot"] + lengths["left_knee"]
+                 + lengths["chest"] + lengths["neck"] + lengths["head"] + lengths["head_end"])
+
+
 def _segment(field_name: str) -> str:
     return field_name.removesuffix("_m").replace("_", " ")

@@ -52,16 +52,19 @@ for _side in ("left", "right"):
 
 @dataclass(frozen=True)
 class Retargeted:
-    """The retargeted motion, per contact how far it ended from the reference's, and the
-    intervals where a planted foot was held in place."""
+    """The retargeted motion; per contact how far it ended from the reference's, over the
+    frames it was solved in (a fingertip contact during a clap of the wrists is superseded:
+    one hand cannot meet two goals); and the intervals where a planted foot was held."""
 
     motion: Motion
     contacts: tuple[Contact, ...]
     misses_m: tuple[float, ...]
     plants: tuple[tuple[str, int, int], ...] = ()  # (ankle, first frame, last frame) held still
+    superseded: tuple[bool, ...] = ()  # its limbs were taken by another contact in every frame
 
     @property
     def met(self) -> tuple[bool, ...]:
+        """Per contact: solved and within 5 mm of the reference's (scaled) geometry."""
         return tuple(miss <= MET_TOLERANCE_M for miss in self.misses_m)
 
 
@@ -96,7 +99,8 @@ def retarget(reference: Motion, body: Body, contacts: list[Contact] | None = Non
     # Gather every limb's goals first, then solve each part in one batch: middle joints
     # (elbows, knees) first, so a hand touching a knee can follow where the knee went.
     wanted: dict[str, list] = {}  # part → [(frames, goals, partner, offsets)]
-    for contact in sorted(contacts, key=_priority):
+    solved: dict[int, np.ndarray] = {}  # contact number → frames where all its parts moved
+    for number, contact in sorted(enumerate(contacts), key=lambda item: _priority(item[1])):
         frames = np.arange(contact.start_frame, contact.end_frame + 1)
         moving = [p for p in (contact.part, contact.other) if p in _LIMB and
                   (contact.kind == 2 or p == contact.part)]
@@ -115,6 +119,8 @@ def retarget(reference: Motion, body: Body, contacts: list[Contact] | None = Non
             centre_new = positions[frames][:, roots].mean(axis=1)
             centre_ref = ref[:, roots].mean(axis=1)
             goals = {p: centre_new + alpha * (ref[:, _INDEX[p]] - centre_ref) for p in moving}
+        all_free = np.logical_and.reduce([~claimed[_LIMB[p][0]][frames] for p in moving])
+        solved[number] = frames[all_free]
         for part in moving:
             free = ~claimed[_LIMB[part][0]][frames]
             if not free.any():
@@ -140,7 +146,14 @@ def retarget(reference: Motion, body: Body, contacts: list[Contact] | None = Non
     plants = _plants(reference)
     final = _on_the_floor(_planted(_spread(copied, changes, spacing_s), plants))
     held = tuple((foot, int(frames[0]), int(frames[-1])) for foot, frames in plants)
-    return Retargeted(final, tuple(contacts), _misses(final, reference, contacts), held)
+    every = [np.arange(c.start_frame, c.end_frame + 1) for c in contacts]
+    superseded = [len(solved.get(n, every[n])) == 0 for n in range(len(contacts))]
+    # A superseded contact is measured over all its frames: a clap of the wrists may well
+    # bring the fingertips together too.
+    measured = [every[n] if superseded[n] else solved.get(n, every[n])
+                for n in range(len(contacts))]
+    return Retargeted(final, tuple(contacts), _misses(final, reference, contacts, measured),
+                      held, tuple(superseded))
 
 
 PLANT_SPEED_M_S = 0.15
@@ -292,14 +305,14 @@ def _spread(copied: Motion, changes: dict[int, list[tuple[np.ndarray, np.ndarray
     return Motion(copied.skeleton, copied.fps, copied.root_positions_m, quats)
 
 
-def _misses(final: Motion, reference: Motion, contacts: list[Contact]) -> tuple[float, ...]:
+def _misses(final: Motion, reference: Motion, contacts: list[Contact],
+            frames_solved: list[np.ndarray]) -> tuple[float, ...]:
     """Per contact, the largest distance between the retargeted parts' offset and the scaled
-    reference offset over its frames."""
+    reference offset over the given frames."""
     positions = final.positions_m
     reference_positions = reference.positions_m
     misses = []
-    for contact in contacts:
-        frames = slice(contact.start_frame, contact.end_frame + 1)
+    for contact, frames in zip(contacts, frames_solved):
         a, b = _INDEX[contact.part], _INDEX[contact.other]
         limbs = [p for p in (contact.part, contact.other) if p in _LIMB]
         alpha = np.mean([_limb_length(final.skeleton, p) / _limb_length(reference.skeleton, p)
