@@ -98,7 +98,7 @@ def test_feet_stay_on_the_floor_and_planted_feet_do_not_slide(retargeted, song, 
     for motion, limit in ((result.motion, 0.003), (copied, None)):
         slides = []
         for foot, start, end in result.plants:
-            ground = motion.positions_m[start:end + 1, GAME_JOINTS.index(foot)][:, [0, 2]]
+            ground = motion.positions_m[start:end + 1, GAME_JOINTS.index(foot + "_end")][:, [0, 2]]
             slides.append(np.linalg.norm(ground - ground[0], axis=1).max())
         if limit is None:
             assert max(slides) > 0.005  # without the correction the feet would slide

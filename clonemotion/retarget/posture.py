@@ -183,27 +183,22 @@ def _planted(motion: Motion, plants: list[tuple[str, np.ndarray]]) -> Motion:
     """Move the body over the floor so planted feet do not slide.
 
     The paper leaves contacts with the environment to a conventional method; this one changes
-    no joint angle: while a foot is planted the root is shifted so that foot stays where it was
-    put down, and between plants the shift glides linearly from one plant's to the next.
+    no joint angle. From frame to frame the body is shifted back by how far the planted balls of
+    the feet moved (by the mean of the two when both are down), and the shift is kept while no
+    foot is planted; so a foot on its own stays exactly put, and in double support each foot
+    keeps half of any difference between them.
     """
     if not plants:
         return motion
-    positions = motion.positions_m
-    shift = np.zeros((motion.frame_count, 2))
-    known = np.zeros(motion.frame_count, dtype=bool)
-    for foot, frames in sorted(plants, key=lambda plant: plant[1][0]):
-        frames = frames[~known[frames]]  # in double support the first foot down leads
-        if len(frames) == 0:
-            continue
-        set_before = np.flatnonzero(known[: frames[0]])
-        start_shift = shift[set_before[-1]] if len(set_before) else np.zeros(2)
-        ground = positions[frames][:, _INDEX[foot]][:, [0, 2]]
-        shift[frames] = start_shift - (ground - ground[0])
-        known[frames] = True
-    set_frames = np.flatnonzero(known)
-    for axis in range(2):
-        shift[:, axis] = np.interp(np.arange(motion.frame_count), set_frames,
-                                   shift[set_frames, axis])
+    down = np.zeros((motion.frame_count, len(_FEET)), dtype=bool)
+    for foot, frames in plants:
+        down[frames, _FEET.index(foot)] = True
+    balls = motion.positions_m[:, [_INDEX[f + "_end"] for f in _FEET]][:, :, [0, 2]]
+    steps = np.diff(balls, axis=0)  # (F - 1, feet, 2)
+    held = down[1:] & down[:-1]  # planted at both ends of the step
+    count = held.sum(axis=1, keepdims=True)
+    back = -(steps * held[..., None]).sum(axis=1) / np.maximum(count, 1)
+    shift = np.concatenate([np.zeros((1, 2)), np.cumsum(back, axis=0)])
     root = motion.root_positions_m.copy()
     root[:, [0, 2]] += shift
     return Motion(motion.skeleton, motion.fps, root, motion.local_quats)
