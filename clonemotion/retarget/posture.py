@@ -144,7 +144,13 @@ def retarget(reference: Motion, body: Body, contacts: list[Contact] | None = Non
             changes.setdefault(joint, []).append((frames, new))
         reached[frames, _INDEX[part]] = at
     plants = _plants(reference)
-    final = _on_the_floor(_planted(_spread(copied, changes, spacing_s), plants))
+    spread = _spread(copied, changes, spacing_s)
+    # Both ground steps move the whole body, so positions move with the root: one FK serves.
+    shift = _planted(spread.positions_m, plants)
+    shift += _on_the_floor(spread.positions_m + shift[:, None])
+    final = Motion(spread.skeleton, spread.fps, spread.root_positions_m + shift,
+                   spread.local_quats)
+    final_positions = spread.positions_m + shift[:, None]
     held = tuple((foot, int(frames[0]), int(frames[-1])) for foot, frames in plants)
     every = [np.arange(c.start_frame, c.end_frame + 1) for c in contacts]
     superseded = [len(solved.get(n, every[n])) == 0 for n in range(len(contacts))]
@@ -152,7 +158,8 @@ def retarget(reference: Motion, body: Body, contacts: list[Contact] | None = Non
     # bring the fingertips together too.
     measured = [every[n] if superseded[n] else solved.get(n, every[n])
                 for n in range(len(contacts))]
-    return Retargeted(final, tuple(contacts), _misses(final, reference, contacts, measured),
+    return Retargeted(final, tuple(contacts),
+                      _misses(final_positions, final.skeleton, reference, contacts, measured),
                       held, tuple(superseded))
 
 
@@ -179,8 +186,8 @@ def _plants(reference: Motion) -> list[tuple[str, np.ndarray]]:
     return plants
 
 
-def _planted(motion: Motion, plants: list[tuple[str, np.ndarray]]) -> Motion:
-    """Move the body over the floor so planted feet do not slide.
+def _planted(positions: np.ndarray, plants: list[tuple[str, np.ndarray]]) -> np.ndarray:
+    """How far to move the body ``(F, 3)`` so planted feet do not slide.
 
     The paper leaves contacts with the environment to a conventional method; this one changes
     no joint angle. From frame to frame the body is shifted back by how far the planted balls of
@@ -188,31 +195,27 @@ def _planted(motion: Motion, plants: list[tuple[str, np.ndarray]]) -> Motion:
     foot is planted; so a foot on its own stays exactly put, and in double support each foot
     keeps half of any difference between them.
     """
+    shift = np.zeros((len(positions), 3))
     if not plants:
-        return motion
-    down = np.zeros((motion.frame_count, len(_FEET)), dtype=bool)
+        return shift
+    down = np.zeros((len(positions), len(_FEET)), dtype=bool)
     for foot, frames in plants:
         down[frames, _FEET.index(foot)] = True
-    balls = motion.positions_m[:, [_INDEX[f + "_end"] for f in _FEET]][:, :, [0, 2]]
+    balls = positions[:, [_INDEX[f + "_end"] for f in _FEET]][:, :, [0, 2]]
     steps = np.diff(balls, axis=0)  # (F - 1, feet, 2)
     held = down[1:] & down[:-1]  # planted at both ends of the step
     count = held.sum(axis=1, keepdims=True)
     back = -(steps * held[..., None]).sum(axis=1) / np.maximum(count, 1)
-    shift = np.concatenate([np.zeros((1, 2)), np.cumsum(back, axis=0)])
-    root = motion.root_positions_m.copy()
-    root[:, [0, 2]] += shift
-    return Motion(motion.skeleton, motion.fps, root, motion.local_quats)
+    shift[1:, [0, 2]] = np.cumsum(back, axis=0)
+    return shift
 
 
-def _on_the_floor(motion: Motion) -> Motion:
-    """Lift the body in the frames where a foot would sink below the floor."""
-    lowest = motion.positions_m[:, [_INDEX[j] for j in _SOLES], 1].min(axis=1)
-    sink = np.minimum(lowest, 0.0)
-    if not sink.any():
-        return motion
-    root = motion.root_positions_m.copy()
-    root[:, 1] -= sink
-    return Motion(motion.skeleton, motion.fps, root, motion.local_quats)
+def _on_the_floor(positions: np.ndarray) -> np.ndarray:
+    """How far to lift the body ``(F, 3)`` where a foot would sink below the floor."""
+    lowest = positions[:, [_INDEX[j] for j in _SOLES], 1].min(axis=1)
+    lift = np.zeros((len(positions), 3))
+    lift[:, 1] = -np.minimum(lowest, 0.0)
+    return lift
 
 
 def _priority(contact: Contact) -> tuple[int, int, int]:
@@ -300,17 +303,16 @@ def _spread(copied: Motion, changes: dict[int, list[tuple[np.ndarray, np.ndarray
     return Motion(copied.skeleton, copied.fps, copied.root_positions_m, quats)
 
 
-def _misses(final: Motion, reference: Motion, contacts: list[Contact],
+def _misses(positions: np.ndarray, skeleton, reference: Motion, contacts: list[Contact],
             frames_solved: list[np.ndarray]) -> tuple[float, ...]:
     """Per contact, the largest distance between the retargeted parts' offset and the scaled
     reference offset over the given frames."""
-    positions = final.positions_m
     reference_positions = reference.positions_m
     misses = []
     for contact, frames in zip(contacts, frames_solved):
         a, b = _INDEX[contact.part], _INDEX[contact.other]
         limbs = [p for p in (contact.part, contact.other) if p in _LIMB]
-        alpha = np.mean([_limb_length(final.skeleton, p) / _limb_length(reference.skeleton, p)
+        alpha = np.mean([_limb_length(skeleton, p) / _limb_length(reference.skeleton, p)
                          for p in limbs]) if limbs else 1.0
         offset = positions[frames, a] - positions[frames, b]
         wanted = alpha * (reference_positions[frames, a] - reference_positions[frames, b])
