@@ -19,7 +19,9 @@
    changes for it), and wherever a foot would sink below the floor the body is lifted.
 
 Each joint's change keeps as much of its copied rotation as it can: the bone swings the
-shortest way to its new direction, the hand or foot keeps its world orientation.
+shortest way to its new direction, the hand or foot keeps its world orientation. When two
+contacts want one limb in the same frame, hands and feet win over elbows, knees and the head,
+and those over finger and toe tips; then the longer contact.
 """
 
 from __future__ import annotations
@@ -52,9 +54,10 @@ for _side in ("left", "right"):
 
 @dataclass(frozen=True)
 class Retargeted:
-    """The retargeted motion; per contact how far it ended from the reference's, over the
-    frames it was solved in (a fingertip contact during a clap of the wrists is superseded:
-    one hand cannot meet two goals); and the intervals where a planted foot was held."""
+    """The retargeted motion; per contact how far the parts' offset ended from the reference's
+    (scaled), over the frames it was solved in, or over all its frames when another contact held
+    its limbs throughout (superseded: a fingertip contact during a clap of the wrists, since one
+    hand cannot meet two goals); and the intervals where a planted foot was held."""
 
     motion: Motion
     contacts: tuple[Contact, ...]
@@ -64,12 +67,12 @@ class Retargeted:
 
     @property
     def met(self) -> tuple[bool, ...]:
-        """Per contact: solved and within 5 mm of the reference's (scaled) geometry."""
+        """Per contact: within 5 mm of the reference's (scaled) geometry."""
         return tuple(miss <= MET_TOLERANCE_M for miss in self.misses_m)
 
 
 def _limb_length(skeleton, part: str) -> float:
-    root, mid, end, _ = _LIMB[part]
+    _, mid, end, _ = _LIMB[part]
     lengths = skeleton.bone_lengths_m
     return float(lengths[_INDEX[mid]] + lengths[_INDEX[end]])
 
