@@ -6,11 +6,17 @@ import os
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 
 from clonemotion.corpus import corpus_dir  # noqa: E402
+
+# Property tests check behaviour, not speed: on a busy 2-core machine a slow example must not
+# fail a run (timings belong in the benchmarks).
+settings.register_profile("clonemotion", deadline=None)
+settings.load_profile("clonemotion")
 
 
 @pytest.fixture(scope="session")
