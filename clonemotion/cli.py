@@ -123,14 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     imported.add_argument("--music", type=Path, help="music file (default: a click track)")
     imported.add_argument("--bpm", type=float, help="tempo (default: found in the motion)")
     imported.add_argument("--id", dest="song_id", help="song id (default: from the title)")
-    imported.add_argument("--unit", help="length unit of the BVH (default: motion.unit)")
-    imported.add_argument("--drop-first-frame", action="store_true",
-                          help="drop frame 0 (the T-pose of CMU conversions)")
-    imported.add_argument("--rig", default="auto",
-                          help="rig name table to map onto the game skeleton (default: auto)")
-    imported.add_argument("--map", dest="joint_map", action="append", type=_map_pair,
-                          default=[], metavar="GAME=SOURCE",
-                          help="map a game joint to a source joint by name; repeat as needed")
+    _add_motion_reading(imported)
     imported.set_defaults(handler=_songs_import)
 
     retarget = commands.add_parser(
@@ -157,12 +150,12 @@ def build_parser() -> argparse.ArgumentParser:
 def _read(args: argparse.Namespace):
     from clonemotion.motion import read_bvh
 
+    return read_bvh(args.file, unit=_unit(args), drop_first_frame=args.drop_first_frame)
+
+
+def _unit(args: argparse.Namespace) -> str | float:
+    """--unit, else the motion.unit setting; a number is metres per unit."""
     unit = args.unit if args.unit is not None else args.settings["motion.unit"]
-    return read_bvh(args.file, unit=_number_or_name(unit),
-                    drop_first_frame=args.drop_first_frame)
-
-
-def _number_or_name(unit: str) -> str | float:
     try:
         return float(unit)
     except ValueError:
@@ -398,10 +391,9 @@ def _songs_build(args: argparse.Namespace) -> int:
 def _songs_import(args: argparse.Namespace) -> int:
     from clonemotion.songs.operator import import_bvh
 
-    unit = args.unit if args.unit is not None else args.settings["motion.unit"]
     song = import_bvh(args.file, _songs_folder(args), title=args.title, music=args.music,
                       bpm=args.bpm, song_id=args.song_id, artist=args.artist,
-                      unit=_number_or_name(unit), drop_first_frame=args.drop_first_frame,
+                      unit=_unit(args), drop_first_frame=args.drop_first_frame,
                       fps=args.settings["motion.game_fps"], progress=_progress,
                       rig=dict(args.joint_map) if args.joint_map else args.rig)
     print(f"imported {song.id}: {song.title}, {song.bpm:.1f} bpm, "
