@@ -62,3 +62,19 @@ class SongError(FileFormatError):
 
 class SongWarning(UserWarning):
     """Something in a song package that is allowed but probably a mistake (an unknown key)."""
+
+
+class TrackerError(CloneMotionError):
+    """A marker source cannot be opened: no device, a refused port, a wrong setting."""
+
+
+class MarkerFileError(FileFormatError):
+    """A marker recording (C3D) or a marker map is unreadable or does not fit what is asked."""
+
+
+class CalibrationError(CloneMotionError):
+    """A calibration (body pose, cameras) cannot be made from what was measured; says what to do."""
+
+
+class EvaluationError(CloneMotionError):
+    """A performance cannot be judged as asked (no overlap with the song, wrong shapes)."""
