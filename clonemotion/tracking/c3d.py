@@ -1,0 +1,280 @@
+"""C3D marker recordings: the five markers read from any take (with a marker map), and written.
+
+Reading has two levels. :func:`read_c3d_points` gives every labelled point of a file as stored:
+metres (from ``POINT:UNITS``), the file's own axes, ``(F, n, 3)``, NaN where the point was not
+seen. :func:`read_marker_c3d` makes a :class:`MarkerRecording` of the five game markers
+(``MARKERS`` order) in the game world frame, Y up:
+
+- A marker is one label of the file or the mean of several (``head=LFHD+RFHD+LBHD+RBHD``); a
+  mean marker is visible only in the frames where all its labels are.
+- A label ``LFHD`` also finds ``Derrick:LFHD`` (Motive and Nexus put the subject in front) when
+  only one subject has it.
+- The up axis is given (``up="y"`` or ``"z"``) or detected: the axis along which the head stands
+  highest above the feet. A Z-up file is mapped ``(x, y, z) -> (x, z, -y)`` (right-handed,
+  Y up). The floor is taken to be the file's zero height.
+- The heading is left as recorded: where the player faced in the room is measured by the body
+  calibration, not guessed here.
+
+Writing (:func:`write_marker_c3d`) stores the five labels in metres, NaN where invisible, in the
+game world frame (``POINT:Y_SCREEN = +Y``), through a temporary file in the same folder that is
+flushed to disk and renamed over the target, so a power cut leaves the old file or the new one.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from clonemotion.errors import FileWriteError, MarkerFileError
+from clonemotion.kinematics.markers import MARKERS
+from clonemotion.tracking.frame import MarkerFrame
+
+UNITS_M: dict[str, float] = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254,
+                             "ft": 0.3048}
+MarkerMap = str | Mapping[str, str | Sequence[str]]
+
+
+@dataclass(frozen=True)
+class MarkerRecording:
+    """Five markers over time: ``t_s`` ``(F,)`` from 0, ``positions_m`` ``(F, 5, 3)`` in the
+    world frame (NaN where invisible), ``visible`` ``(F, 5)``; ``labels`` are the file's labels
+    that made each marker, ``up`` the file's up axis."""
+
+    t_s: np.ndarray
+    positions_m: np.ndarray
+    visible: np.ndarray
+    rate_hz: float
+    labels: dict[str, tuple[str, ...]]
+    up: str
+    path: Path | None = None
+
+    @property
+    def frame_count(self) -> int:
+        return len(self.t_s)
+
+    def frame(self, k: int) -> MarkerFrame:
+        return MarkerFrame(float(self.t_s[k]), self.positions_m[k], self.visible[k],
+                           source_t_s=float(self.t_s[k]), sequence=k)
+
+
+def _load(path: Path):
+    import ezc3d
+
+    if not path.is_file():
+        raise MarkerFileError(path, "no such file" if not path.exists() else "is not a file",
+                              hint="check the path")
+    try:
+        return ezc3d.c3d(str(path))
+    except (RuntimeError, OSError, ValueError, IndexError) as error:
+        detail = str(error).split(", please")[0].strip() or type(error).__name__
+        raise MarkerFileError(path, f"cannot be read as C3D ({detail})",
+                              hint="export it again as a PC (Intel) C3D file") from None
+
+
+def _parameter(c3d, path: Path, group: str, name: str) -> list:
+    try:
+        return list(c3d["parameters"][group][name]["value"])
+    except KeyError:
+        raise MarkerFileError(path, f"has no {group}:{name} parameter",
+                              hint="export it again with point data") from None
+
+
+def read_c3d_points(path: str | Path) -> tuple[tuple[str, ...], np.ndarray, float]:
+    """Every labelled point of a C3D file: ``(labels, positions_m (F, n, 3), rate_hz)``.
+
+    Metres, the file's own axes, NaN where a point was not seen. Raises
+    :class:`MarkerFileError` naming the file when it cannot be read or its units are unknown.
+    """
+    path = Path(path)
+    c3d = _load(path)
+    units = [str(u).strip() for u in _parameter(c3d, path, "POINT", "UNITS")]
+    unit = units[0] if units else ""
+    if unit.lower() not in UNITS_M:
+        raise MarkerFileError(path, f"POINT:UNITS is {unit!r}, a unit this reader does not "
+                              "know", hint=f"expected one of {', '.join(UNITS_M)}")
+    rates = _parameter(c3d, path, "POINT", "RATE")
+    rate_hz = float(rates[0]) if rates else float("nan")
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise MarkerFileError(path, f"POINT:RATE is {rates!r}, not a positive frame rate")
+    labels = tuple(str(label).strip() for label in _parameter(c3d, path, "POINT", "LABELS"))
+    points = np.asarray(c3d["data"]["points"], dtype=float)
+    if points.ndim != 3 or points.shape[2] == 0 or points.shape[1] == 0:
+        raise MarkerFileError(path, "holds no point frames", hint="record or export again")
+    positions = np.moveaxis(points[:3], 0, -1).transpose(1, 0, 2) * UNITS_M[unit.lower()]
+    try:
+        residuals = np.asarray(c3d["data"]["meta_points"]["residuals"], dtype=float)[0].T
+        positions[residuals < 0] = np.nan
+    except (KeyError, IndexError, ValueError):
+        pass
+    count = positions.shape[1]
+    if len(labels) < count:  # unnamed points keep a name a map can use
+        labels += tuple(f"*{i}" for i in range(len(labels), count))
+    return labels[:count], positions, rate_hz
+
+
+def parse_marker_map(text: MarkerMap, source: str | Path | None = None
+                     ) -> dict[str, tuple[str, ...]]:
+    """``head=LFHD+RFHD+LBHD+RBHD,left_hand=LFIN,...`` (or a mapping) as marker → labels.
+
+    Every one of the five markers must be named once; ``+`` means the mean of the labels.
+    """
+    def fail(problem: str, hint: str | None = None) -> MarkerFileError:
+        return MarkerFileError(source, f"marker map: {problem}", hint=hint)
+
+    needed = f"give all of {', '.join(MARKERS)}, e.g. head=LFHD+RFHD,left_hand=LFIN,..."
+    if isinstance(text, str):
+        entries: list[tuple[str, str | Sequence[str]]] = []
+        for part in (p.strip() for p in text.split(",")):
+            if not part:
+                continue
+            name, equals, labels = part.partition("=")
+            if not equals:
+                raise fail(f"{part!r} is not marker=LABEL", needed)
+            entries.append((name.strip(), labels))
+    else:
+        entries = list(text.items())
+    found: dict[str, tuple[str, ...]] = {}
+    for name, labels in entries:
+        if name not in MARKERS:
+            raise fail(f"unknown marker {name!r}", f"the markers are {', '.join(MARKERS)}")
+        if name in found:
+            raise fail(f"{name} is given twice")
+        parts = labels.split("+") if isinstance(labels, str) else list(labels)
+        parts = [str(p).strip() for p in parts]
+        if not parts or any(not p for p in parts):
+            raise fail(f"{name} has an empty label", "write labels joined by +, e.g. LFHD+RFHD")
+        found[name] = tuple(parts)
+    missing = [name for name in MARKERS if name not in found]
+    if missing:
+        raise fail(f"{', '.join(missing)} not given", needed)
+    return {name: found[name] for name in MARKERS}
+
+
+def _find_label(wanted: str, labels: Sequence[str], path: Path) -> int:
+    if wanted in labels:
+        return labels.index(wanted)
+    suffixed = [i for i, label in enumerate(labels) if label.rsplit(":", 1)[-1] == wanted]
+    if len(suffixed) == 1:
+        return suffixed[0]
+    if suffixed:
+        raise MarkerFileError(path, f"label {wanted!r} is ambiguous: "
+                              f"{', '.join(labels[i] for i in suffixed)}",
+                              hint="write the full label in the marker map")
+    shown = ", ".join(labels[:60]) + (" ..." if len(labels) > 60 else "")
+    raise MarkerFileError(path, f"has no label {wanted!r}", hint=f"its labels are {shown}")
+
+
+def _detect_up(positions_m: np.ndarray, path: Path) -> str:
+    """The axis (y or z, file axes) along which the head stands highest above the feet."""
+    rises = (positions_m[:, :1] - positions_m[:, 3:5]).reshape(-1, 3)  # head - each foot
+    rises = rises[np.isfinite(rises).all(axis=1)]
+    rise = np.median(rises, axis=0) if len(rises) else np.full(3, -np.inf)
+    rise = np.where(np.isfinite(rise), rise, -np.inf)
+    axis = int(np.argmax(rise[1:])) + 1
+    if not rise[axis] > 0.3:
+        raise MarkerFileError(path, "cannot tell which axis is up: the head is not clearly above "
+                              "the feet along Y or Z", hint="give the up axis (up='y' or 'z')")
+    return "yz"[axis - 1]
+
+
+def to_world(positions_m: np.ndarray, up: Literal["y", "z"]) -> np.ndarray:
+    """File axes to the game world frame: Y up stays, Z up becomes ``(x, z, -y)``."""
+    if up == "y":
+        return np.array(positions_m, dtype=float)
+    return np.stack([positions_m[..., 0], positions_m[..., 2], -positions_m[..., 1]], axis=-1)
+
+
+def read_marker_c3d(path: str | Path, marker_map: MarkerMap | None = None,
+                    up: Literal["y", "z"] | None = None) -> MarkerRecording:
+    """The five markers of a C3D take in the game world frame (see the module docstring).
+
+    Without ``marker_map`` the file must have the five labels themselves (``head``, ...).
+    Raises :class:`MarkerFileError` naming the file for anything it cannot use.
+    """
+    path = Path(path)
+    if up not in (None, "y", "z"):
+        raise MarkerFileError(path, f"up axis {up!r} is neither 'y' nor 'z'")
+    labels, points, rate_hz = read_c3d_points(path)
+    mapping = parse_marker_map(marker_map, path) if marker_map is not None else {
+        name: (name,) for name in MARKERS}
+    positions = np.empty((points.shape[0], len(MARKERS), 3))
+    for m, name in enumerate(MARKERS):
+        columns = [_find_label(label, labels, path) for label in mapping[name]]
+        positions[:, m] = points[:, columns].mean(axis=1)  # NaN unless all are seen
+    axis = up or _detect_up(positions, path)
+    positions = to_world(positions, axis)  # type: ignore[arg-type]
+    visible = np.isfinite(positions).all(axis=2)
+    positions[~visible] = np.nan
+    used = {name: tuple(labels[_find_label(label, labels, path)] for label in mapping[name])
+            for name in MARKERS}
+    return MarkerRecording(np.arange(len(positions)) / rate_hz, positions, visible, rate_hz,
+                           used, axis, path)
+
+
+def write_marker_c3d(path: str | Path, frames: Sequence[MarkerFrame], rate_hz: float) -> None:
+    """Write the frames as a C3D of the five markers (metres, world frame Y up, NaN invisible).
+
+    Crash-safe: a temporary file beside the target is flushed and renamed over it. Raises
+    :class:`FileWriteError` naming the file when it cannot be written.
+    """
+    import ezc3d
+
+    target = Path(path)
+    if not (np.isfinite(rate_hz) and rate_hz > 0):
+        raise FileWriteError(f"cannot write {target}: the rate {rate_hz} is not positive")
+    if len(frames) == 0:
+        raise FileWriteError(f"cannot write {target}: there are no frames to record")
+    if not target.parent.is_dir():
+        raise FileWriteError(f"cannot write {target}: the folder {target.parent} does not exist")
+    positions = np.stack([frame.positions_m for frame in frames])  # (F, 5, 3), NaN invisible
+    points = np.ones((4, len(MARKERS), len(frames)))
+    points[:3] = positions.transpose(2, 1, 0)
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [float(rate_hz)]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = list(MARKERS)
+    c3d["parameters"]["POINT"]["UNITS"]["value"] = ["m"]
+    c3d.add_parameter("POINT", "X_SCREEN", "+X")
+    c3d.add_parameter("POINT", "Y_SCREEN", "+Y")
+    c3d["data"]["points"] = points
+    try:
+        # ezc3d adds ".c3d" to any other name it is given
+        handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp.c3d",
+                                             dir=target.parent)
+        os.close(handle)
+    except OSError as error:
+        raise FileWriteError(f"cannot write {target}: {error.strerror}") from None
+    try:
+        c3d.write(temporary)
+        with open(temporary, "rb+") as stream:
+            os.fsync(stream.fileno())
+        os.chmod(temporary, 0o666 & ~_umask())
+        os.replace(temporary, target)
+    except (OSError, RuntimeError) as error:
+        Path(temporary).unlink(missing_ok=True)
+        raise FileWriteError(f"cannot write {target}: {error}; the old file, if any, is "
+                             "unchanged") from None
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+    try:
+        directory = os.open(target.parent, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(directory)
+    except OSError:
+        pass
+    finally:
+        os.close(directory)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
