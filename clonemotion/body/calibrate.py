@@ -59,8 +59,9 @@ HOLD_S = 2.0
 # above a T-pose.
 MIN_ELEVATION_RAD = math.radians(35.0)
 MAX_ELEVATION_RAD = math.radians(120.0)
-# Spread of the markers over the hold (rms distance from their median) that halves the
-# confidence, and the share of a hold a marker may miss before the calibration is refused.
+# Spread of the markers over the hold (90th percentile of the distance from their median, so a
+# stray frame does not count) that halves the confidence, and the share of a hold a marker may
+# miss before the calibration is refused.
 SHAKE_HALF_M = 0.05
 MIN_SEEN_SHARE = 0.5
 
@@ -228,7 +229,8 @@ def calibrate(t_s: np.ndarray, positions_m: np.ndarray, visible: np.ndarray | No
             f"{share[marker]:.0%} of the hold; check that marker and hold the pose in view")
     with np.errstate(all="ignore"):
         median = np.nanmedian(np.where(hold_seen[..., None], hold, np.nan), axis=0)
-        spread = np.sqrt(np.nanmean(np.sum((hold - median) ** 2, axis=2), axis=0))
+        distance = np.linalg.norm(hold - median, axis=2)
+        spread = np.nanpercentile(np.where(hold_seen, distance, np.nan), 90, axis=0)
     return _calibrate_median(median, spread, share, offsets, standing)
 
 
@@ -272,7 +274,7 @@ def _calibrate_median(median: np.ndarray, spread_m: np.ndarray, share: np.ndarra
     lateral = np.einsum("si,si->s", arm_vectors, outward)
     if standing:
         arms_m = np.full(2, _ARM * stature_m)
-    elif np.any(lateral < 0.3 * arm_reach):
+    elif np.any(lateral < 0.5 * arm_reach):
         raise CalibrationError("raise both arms to the sides, not in front of you")
     elevation = np.arccos(np.clip(-arm_vectors[:, 1] / np.maximum(arm_reach, 1e-9), -1, 1))
     if not standing:
@@ -359,7 +361,7 @@ def calibration_pose(body: Body, *, facing_rad: float = 0.0,
     right = np.cross(forward, UP)
     markers = joints[marker_indices(skeleton)].copy()
     markers[HEAD] += offsets.head_up_m * UP + offsets.head_forward_m * forward
-    for marker, elbow, side in ((LEFT_HAND, "left_elbow", -1.0), (RIGHT_HAND, "right_elbow", 1.0)):
+    for marker, elbow in ((LEFT_HAND, "left_elbow"), (RIGHT_HAND, "right_elbow")):
         along = markers[marker] - joints[GAME_JOINTS.index(elbow)]
         markers[marker] += offsets.hand_along_m * along / np.linalg.norm(along)
     for marker, side in ((LEFT_FOOT, -1.0), (RIGHT_FOOT, 1.0)):
