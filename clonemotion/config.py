@@ -55,7 +55,93 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("songs", "max_file_mb", int, 50,
             "Largest file, in MB, that `songs add` copies from removable media.",
             _between(1, 2000)),
+    Setting("tracker", "source", str, "usb",
+            "Where the markers come from: usb (a tracker of docs/usb-tracker-protocol.md), "
+            "natnet (OptiTrack Motive), replay (a C3D recording), synthetic (the virtual "
+            "dancer) or camera (not available yet).",
+            _one_of("usb", "camera", "natnet", "replay", "synthetic")),
+    Setting("tracker", "rate_hz", int, 120,
+            "Samples per second asked of the tracker (usb) and assumed by the labeling; 0 "
+            "keeps the device's own rate.", _between(0, 1000)),
+    Setting("tracker", "usb_vendor_id", int, 0x1209,
+            "USB vendor id of the tracker (0x1209: pid.codes, open-source hardware).",
+            _between(0, 0xFFFF)),
+    Setting("tracker", "usb_product_id", int, 0x0001,
+            "USB product id of the tracker (0x0001 is pid.codes' test id: set your "
+            "tracker's own).", _between(0, 0xFFFF)),
+    Setting("tracker", "usb_serial", str, "",
+            "Serial number of the USB tracker to use when several are plugged in; empty "
+            "takes the first."),
+    Setting("tracker", "natnet_server", str, "",
+            "Address of the Motive computer, for commands (connect, model definitions); "
+            "empty only listens for frames."),
+    Setting("tracker", "natnet_multicast", str, "239.255.42.99",
+            "Multicast group Motive streams to; empty for unicast.",
+            lambda value: _ipv4_check(value, multicast=True, empty=True)),
+    Setting("tracker", "natnet_interface", str, "0.0.0.0",
+            "Local address to receive NatNet frames on (0.0.0.0: every interface).",
+            lambda value: _ipv4_check(value, multicast=False, empty=False)),
+    Setting("tracker", "natnet_data_port", int, 1511,
+            "UDP port NatNet frames arrive on (Motive's default 1511).", _between(1, 65535)),
+    Setting("tracker", "natnet_command_port", int, 1510,
+            "Motive's command port (default 1510).", _between(1, 65535)),
+    Setting("tracker", "marker_map", dict, {},
+            "Where each of the five markers (head, left_hand, right_hand, left_foot, "
+            "right_foot) comes from. natnet: 'Set:Marker', 'Set:N' (N-th marker of a set), "
+            "'rigidbody:Name' or 'rigidbody:ID', 'label:MODEL:MARKER'. replay: C3D labels, "
+            "'LFHD+RFHD' for a mean. Empty for replay: the file's own head, left_hand, ... "
+            "labels.", lambda value: _marker_map_check(value)),
+    Setting("tracker", "registration", list,
+            [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0],
+            "Device frame to game world frame, the 3 x 4 matrix [R | t] row by row (R a "
+            "rotation, t metres): world = R device + t. Identity: the device already "
+            "streams Y up, floor at 0, metres. Used by usb and natnet.",
+            lambda value: _registration_check(value)),
+    Setting("tracker", "replay_file", str, "",
+            "C3D recording the replay source plays; a relative path is taken from the folder "
+            "of this settings file."),
 )
+
+
+def _ipv4_check(value: str, *, multicast: bool, empty: bool) -> str | None:
+    import ipaddress
+
+    if not value:
+        return None if empty else "must be an IPv4 address"
+    try:
+        address = ipaddress.IPv4Address(value)
+    except ValueError:
+        return "must be an IPv4 address (like 239.255.42.99)"
+    if multicast and not address.is_multicast:
+        return "must be a multicast address (224.0.0.0 to 239.255.255.255), or empty"
+    return None
+
+
+def _marker_map_check(value: dict) -> str | None:
+    from clonemotion.kinematics.markers import MARKERS as markers
+
+    unknown = sorted(set(value) - set(markers))
+    if unknown:
+        return f"names unknown marker(s) {', '.join(unknown)}; the markers are " \
+               f"{', '.join(markers)}"
+    if not all(isinstance(spec, str) and spec for spec in value.values()):
+        return "must give each marker a non-empty string"
+    return None
+
+
+def _registration_check(value: list) -> str | None:
+    import numpy as np
+
+    if len(value) != 12 or not all(isinstance(v, int | float) and not isinstance(v, bool)
+                                   for v in value):
+        return "must be 12 numbers: the rows of [R | t]"
+    matrix = np.array(value, dtype=float).reshape(3, 4)
+    rotation = matrix[:, :3]
+    if not np.isfinite(matrix).all() or not np.allclose(rotation @ rotation.T, np.eye(3),
+                                                        atol=1e-3) \
+            or np.linalg.det(rotation) < 0:
+        return "must have a rotation (orthonormal, determinant +1) in its first three columns"
+    return None
 
 
 class Config:
