@@ -213,6 +213,9 @@ def calibrate(t_s: np.ndarray, positions_m: np.ndarray, visible: np.ndarray | No
     seen = np.isfinite(positions).all(axis=2)
     if visible is not None:
         seen &= np.asarray(visible, dtype=bool).reshape(seen.shape)
+    # Markers on the joints are on them: only a worn marker's height above its ankle is
+    # measured.
+    measure_feet = placement != "joints"
     if isinstance(placement, str):
         if placement not in PLACEMENTS:
             raise CalibrationError(f"no marker placement {placement!r}; the placements are "
@@ -231,11 +234,12 @@ def calibrate(t_s: np.ndarray, positions_m: np.ndarray, visible: np.ndarray | No
         median = np.nanmedian(np.where(hold_seen[..., None], hold, np.nan), axis=0)
         distance = np.linalg.norm(hold - median, axis=2)
         spread = np.nanpercentile(np.where(hold_seen, distance, np.nan), 90, axis=0)
-    return _calibrate_median(median, spread, share, offsets, standing)
+    return _calibrate_median(median, spread, share, offsets, standing, measure_feet)
 
 
 def _calibrate_median(median: np.ndarray, spread_m: np.ndarray, share: np.ndarray,
-                      placement: MarkerOffsets, standing: bool) -> BodyCalibration:
+                      placement: MarkerOffsets, standing: bool, measure_feet: bool
+                      ) -> BodyCalibration:
     head = median[HEAD]
     hands = median[[LEFT_HAND, RIGHT_HAND]]
     feet = median[[LEFT_FOOT, RIGHT_FOOT]]
@@ -286,7 +290,7 @@ def _calibrate_median(median: np.ndarray, spread_m: np.ndarray, share: np.ndarra
     arm_m = float(arms_m.mean())
 
     ankle_m = _ANKLE * stature_m
-    foot_up_m = float(feet[:, 1].mean()) - ankle_m
+    foot_up_m = float(feet[:, 1].mean()) - ankle_m if measure_feet else offsets.foot_up_m
     offsets = MarkerOffsets(
         head_up_m=offsets.head_up_m, head_forward_m=offsets.head_forward_m,
         hand_along_m=offsets.hand_along_m, foot_up_m=float(np.clip(foot_up_m, -0.25, 0.25)),

@@ -84,10 +84,10 @@ LEAN_FORWARD_M = 0.1
 MIN_TRUNK_RISE = 0.3
 STANDING_LIFT_M = 0.05
 SHOULDERS_TO_HANDS = 0.3
-LEG_REACH = 0.995  # of thigh + shin: a standing leg is all but straight
+LEG_REACH = 1.0  # of thigh + shin: a standing leg may be straight
 # Poles in the body frame (up, forward, outward).
-ELBOW_POLE = (-1.0, -0.6, 0.3)
-KNEE_POLE = (0.0, 1.0, 0.15)
+ELBOW_POLE = (-1.0, 0.0, 1.0)
+KNEE_POLE = (0.3, 1.0, 0.5)
 # Confidence of a joint hanging on a marker that is seen, filled in by the tracker's
 # prediction, or held from its last sighting.
 SEEN, ESTIMATED, HELD = 1.0, 0.6, 0.1
