@@ -139,6 +139,23 @@ def build_parser() -> argparse.ArgumentParser:
                           "songs.folder setting)")
     retarget.set_defaults(handler=_retarget)
 
+    record = commands.add_parser("record", help="record what the tracker delivers as a C3D "
+                                 "file of the five markers")
+    record.add_argument("--out", type=Path, required=True, help="the C3D file to write")
+    record.add_argument("--seconds", type=float,
+                        help="stop after this many seconds (default: at Ctrl-C)")
+    record.add_argument("--source", help="usb, natnet, replay or synthetic (default: the "
+                        "tracker.source setting)")
+    record.add_argument("--song", help="the song the synthetic source dances (its id in the "
+                        "songs folder, or its folder)")
+    record.add_argument("--folder", type=Path, help="the songs folder (default: the "
+                        "songs.folder setting)")
+    record.set_defaults(handler=_record)
+
+    doctor = commands.add_parser("doctor", help="list the trackers, cameras and audio outputs "
+                                 "this computer sees, and the tracker settings")
+    doctor.set_defaults(handler=_doctor)
+
     bench = commands.add_parser("bench", help="run the benchmarks (name: value unit lines)")
     bench.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     bench.add_argument("--corpus", type=Path, help="the real-data corpus folder (default: "
@@ -447,6 +464,53 @@ def _retarget(args: argparse.Namespace) -> int:
             start_s, end_s = contact.times_s(reference.fps)
             print(f"  not met: {contact.part} on {contact.other} at {start_s:.2f}-{end_s:.2f} s, "
                   f"{miss * 100:.1f} cm off")
+    return 0
+
+
+def _record(args: argparse.Namespace) -> int:
+    from clonemotion.tracking.c3d import write_marker_c3d
+    from clonemotion.tracking.registry import collect, make_source, on_grid, sample_rate_hz
+
+    if args.seconds is not None and not args.seconds > 0:
+        raise ConfigError(f"--seconds {args.seconds:g}: give a positive number of seconds")
+    if args.out.is_dir() or not args.out.parent.is_dir():
+        raise ConfigError(f"--out {args.out}: name a file in an existing folder")
+    motion = None
+    if args.song is not None:
+        from clonemotion.songs import load_song
+        from clonemotion.songs.derived import reference_motion
+
+        folder = Path(args.song) if Path(args.song).is_dir() else _song_folder(args, args.song)
+        motion = reference_motion(load_song(folder, check_media=False))
+    source = make_source(args.settings, args.source, motion=motion)
+    source.open()
+    print(f"recording from {source.name}"
+          + (f" for {args.seconds:g} s" if args.seconds else "; Ctrl-C stops") + " ...",
+          file=sys.stderr, flush=True)
+    try:
+        frames = collect(source, args.seconds,
+                         on_status=lambda event: _progress(f"{event.status.value}: "
+                                                           f"{event.detail}"))
+    finally:
+        source.close()
+    if not frames:
+        raise ConfigError(f"{source.name} delivered no marker frames; nothing written (check "
+                          "`clonemotion doctor`)")
+    rate_hz = sample_rate_hz(frames) if len(frames) > 1 else float(
+        args.settings["tracker.rate_hz"] or 60)
+    grid = on_grid(frames, rate_hz)
+    write_marker_c3d(args.out, grid, rate_hz)
+    seen = sum(int(f.visible.sum()) for f in grid) / (5 * len(grid))
+    print(f"wrote {args.out}: {len(grid)} frames at {rate_hz:g} Hz ({len(grid) - len(frames)} "
+          f"lost on the way), markers seen in {seen:.0%} of the samples")
+    return 0
+
+
+def _doctor(args: argparse.Namespace) -> int:
+    from clonemotion.tracking.doctor import diagnose
+
+    for line in diagnose(args.settings):
+        print(line)
     return 0
 
 

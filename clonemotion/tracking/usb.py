@@ -62,7 +62,7 @@ def find_trackers(vendor_id: int, product_id: int | None = None, *, backend=None
         match = {"idVendor": vendor_id}
         if product_id is not None:
             match["idProduct"] = product_id
-        devices = list(usb_core.find(find_all=True, backend=backend, **match))
+        devices = list(usb_core.find(find_all=True, backend=default_backend(backend), **match))
     except usb_core.NoBackendError:
         raise TrackerError(_NO_BACKEND) from None
     found = []
@@ -74,6 +74,23 @@ def find_trackers(vendor_id: int, product_id: int | None = None, *, backend=None
 
 _NO_BACKEND = ("pyusb found no USB backend: install libusb-1.0 (Debian/Ubuntu: apt install "
                "libusb-1.0-0; or pip install libusb-package)")
+
+
+def default_backend(backend=None):
+    """``backend`` if given; else the system's libusb-1.0, else the one the libusb-package
+    wheel ships; None (pyusb's own search, which then raises NoBackendError) when neither."""
+    if backend is not None:
+        return backend
+    import usb.backend.libusb1
+
+    found = usb.backend.libusb1.get_backend()
+    if found is None:
+        try:
+            import libusb_package
+        except ImportError:
+            return None
+        found = libusb_package.get_libusb1_backend()
+    return found
 
 
 def _usb_core():
@@ -192,6 +209,8 @@ class UsbTrackerSource:
     def _find(self):
         usb_core = _usb_core()
         try:
+            if self._backend is None:
+                self._backend = default_backend()
             devices = usb_core.find(find_all=True, idVendor=self.vendor_id,
                                     idProduct=self.product_id, backend=self._backend)
             for device in devices:

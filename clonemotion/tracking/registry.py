@@ -1,0 +1,179 @@
+"""Marker sources chosen by name (``tracker.source`` in config.toml, or ``--source``).
+
+``usb``, ``natnet``, ``replay`` and ``synthetic`` are built from the ``[tracker]`` settings;
+``camera`` belongs to a later release and says so. A source that may deliver unlabelled points
+(the USB tracker without marker ids) is wrapped in the labeling
+(:class:`~clonemotion.tracking.labeling.LabeledSource`), which passes labelled frames and status
+events through, so every source the registry gives delivers only
+:class:`~clonemotion.tracking.frame.MarkerFrame` and
+:class:`~clonemotion.tracking.source.StatusEvent` items. Modules are imported when their source
+is asked for: a cabinet with a NatNet server never loads pyusb.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from clonemotion.errors import TrackerError
+
+SOURCE_NAMES = ("usb", "natnet", "replay", "synthetic", "camera")
+DEFAULT_LABELING_RATE_HZ = 120.0
+
+
+def registration_matrix(values) -> np.ndarray:
+    """The ``(3, 4)`` registration ``[R | t]`` of the 12 numbers of ``tracker.registration``."""
+    matrix = np.asarray(values, dtype=float)
+    if matrix.size != 12:
+        raise TrackerError(f"tracker.registration must be 12 numbers, not {matrix.size}")
+    return matrix.reshape(3, 4)
+
+
+def make_source(config, name: str | None = None, *, motion=None, backend=None,
+                clock: Callable[[], float] = time.monotonic, seed_pose_m: np.ndarray | None = None
+                ) -> Any:
+    """The source called ``name`` (default: ``tracker.source``), not yet opened.
+
+    ``motion`` is the dance the synthetic source performs (a
+    :class:`~clonemotion.motion.Motion`); ``backend`` a pyusb backend (tests); ``clock`` the
+    host clock the source stamps samples with; ``seed_pose_m`` the calibration pose ``(5, 3)``
+    that seeds the labeling. Raises :class:`TrackerError` when the source cannot be built.
+    """
+    name = name or config["tracker.source"]
+    if name not in SOURCE_NAMES:
+        raise TrackerError(f"unknown tracker source {name!r}; the sources are "
+                           f"{', '.join(SOURCE_NAMES)}")
+    registration = registration_matrix(config["tracker.registration"])
+    if name == "usb":
+        from clonemotion.tracking.usb import UsbTrackerSource
+
+        source = UsbTrackerSource(vendor_id=config["tracker.usb_vendor_id"],
+                                  product_id=config["tracker.usb_product_id"],
+                                  serial=config["tracker.usb_serial"],
+                                  rate_hz=config["tracker.rate_hz"], registration=registration,
+                                  backend=backend, clock=clock)
+        return labeled(source, config["tracker.rate_hz"] or DEFAULT_LABELING_RATE_HZ,
+                       seed_pose_m)
+    if name == "natnet":
+        from clonemotion.tracking.natnet import NatNetSource
+
+        return NatNetSource(config["tracker.marker_map"], server=config["tracker.natnet_server"],
+                            multicast=config["tracker.natnet_multicast"],
+                            interface=config["tracker.natnet_interface"],
+                            data_port=config["tracker.natnet_data_port"],
+                            command_port=config["tracker.natnet_command_port"],
+                            registration=registration, clock=clock)
+    if name == "replay":
+        return _replay(config, clock)
+    if name == "synthetic":
+        if motion is None:
+            raise TrackerError("the synthetic source dances a song: name one (for `clonemotion "
+                               "record`, --song ID)")
+        from clonemotion.tracking.synthetic import SyntheticSource
+
+        return SyntheticSource(motion, rate_hz=float(config["tracker.rate_hz"] or 60),
+                               clock=clock)
+    raise TrackerError("the camera source is not available in this version: use a USB "
+                       "tracker (tracker.source = \"usb\"), natnet, replay or synthetic")
+
+
+def open_source(config, name: str | None = None, **options) -> Any:
+    """:func:`make_source`, opened (its :class:`TrackerError` says what to check)."""
+    source = make_source(config, name, **options)
+    source.open()
+    return source
+
+
+def labeled(source, rate_hz: float, seed_pose_m: np.ndarray | None = None):
+    """``source`` behind the labeling, which turns its point clouds into marker frames."""
+    try:
+        from clonemotion.tracking.labeling import LabeledSource, Labeler
+    except ImportError:
+        raise TrackerError(f"the {source.name} source needs the labeling, which is not "
+                           "available in this installation") from None
+    return LabeledSource(source, Labeler(float(rate_hz), seed=seed_pose_m))
+
+
+def _replay(config, clock: Callable[[], float]):
+    path_setting = config["tracker.replay_file"]
+    if not path_setting:
+        raise TrackerError("the replay source plays a C3D file: set tracker.replay_file")
+    try:
+        from clonemotion.tracking.replay import ReplaySource
+    except ImportError:
+        raise TrackerError("the replay source is not available in this installation") from None
+    path = config.path("tracker.replay_file")
+    marker_map = config["tracker.marker_map"] or None
+    return ReplaySource(path, marker_map=marker_map, clock=clock)
+
+
+def collect(source, duration_s: float | None, *, clock: Callable[[], float] = time.monotonic,
+            on_status: Callable[[Any], None] | None = None) -> list:
+    """Poll an opened source until ``duration_s`` seconds of ``clock`` passed (None: until
+    Ctrl-C), returning its marker frames; status events go to ``on_status``. Ctrl-C ends the
+    collection early and keeps what arrived."""
+    from clonemotion.tracking.frame import MarkerFrame
+
+    frames: list = []
+    start = clock()
+    try:
+        while duration_s is None or clock() - start < duration_s:
+            wait = getattr(source, "wait", None) or getattr(getattr(source, "source", None),
+                                                            "wait", None)
+            if wait is not None:
+                wait(0.05)
+            else:
+                time.sleep(0.005)
+            for item in source.poll():
+                if isinstance(item, MarkerFrame):
+                    frames.append(item)
+                elif on_status is not None:
+                    on_status(item)
+            if getattr(source, "finished", False):
+                break
+    except KeyboardInterrupt:
+        pass
+    return frames
+
+
+def sample_rate_hz(frames) -> float:
+    """The rate the frames were sampled at: the median interval of the source's own stamps
+    (the host's when the source has none), rounded to a whole rate within 1 %."""
+    times = _times(frames)
+    steps = np.diff(times)
+    steps = steps[steps > 0]
+    if len(steps) == 0:
+        raise TrackerError("too few frames arrived to tell the tracker's rate")
+    rate = 1.0 / float(np.median(steps))
+    whole = round(rate)
+    return float(whole) if whole > 0 and abs(rate - whole) <= 0.01 * whole else rate
+
+
+def _times(frames) -> np.ndarray:
+    own = np.array([f.source_t_s for f in frames], dtype=float)
+    if np.isfinite(own).all() and (np.diff(own) > 0).all():
+        return own
+    return np.array([f.t_s for f in frames], dtype=float)
+
+
+def on_grid(frames, rate_hz: float) -> list:
+    """The frames on a regular grid of ``rate_hz`` from the first: each frame at the slot of its
+    time (a later frame wins a shared slot), slots no frame reached invisible. A C3D file has
+    no timestamps, so a lost sample must stay a gap rather than shift the rest."""
+    from clonemotion.kinematics.markers import MARKERS
+    from clonemotion.tracking.frame import MarkerFrame
+
+    if not frames:
+        return []
+    times = _times(frames)
+    slots = np.round((times - times[0]) * rate_hz).astype(int)
+    count = int(slots.max()) + 1
+    positions = np.full((count, len(MARKERS), 3), np.nan)
+    visible = np.zeros((count, len(MARKERS)), dtype=bool)
+    for slot, frame in zip(slots, frames):
+        positions[slot], visible[slot] = frame.positions_m, frame.visible
+    t0 = frames[0].t_s
+    return [MarkerFrame(t0 + k / rate_hz, positions[k], visible[k]) for k in range(count)]
