@@ -126,13 +126,44 @@ def build_parser() -> argparse.ArgumentParser:
     _add_motion_reading(imported)
     imported.set_defaults(handler=_songs_import)
 
+    calibrate = commands.add_parser("calibrate", help="measure a player (body size, marker "
+                                    "offsets, facing) from a recording")
+    calibrate_commands = calibrate.add_subparsers(dest="calibrate_command", metavar="ACTION",
+                                                  required=True)
+    calibrate_body = calibrate_commands.add_parser(
+        "body", help="a body file from a held T-pose (or A-pose) in a C3D take; `retarget "
+        "--body` reads it")
+    calibrate_body.add_argument("--markers", type=Path, required=True,
+                                help="the C3D take of the five markers")
+    calibrate_body.add_argument("--marker-map", help="which labels make each marker, e.g. "
+                                "head=LFHD+RFHD+LBHD+RBHD,left_hand=LFIN,right_hand=RFIN,"
+                                "left_foot=LANK,right_foot=RANK (default: the file has "
+                                "labels head, left_hand, ...); or a file holding that")
+    calibrate_body.add_argument("--up", choices=("y", "z"),
+                                help="the file's up axis (default: detected)")
+    calibrate_body.add_argument("--start-s", type=float,
+                                help="where the hold starts in the take (default: its "
+                                "stillest stretch)")
+    calibrate_body.add_argument("--hold-s", type=float, default=2.0,
+                                help="how long the pose is held (default: 2 s)")
+    calibrate_body.add_argument("--placement", default="joints",
+                                help="where the markers are worn: joints (on the joints) or "
+                                "plug-in-gait (head markers, fingers, ankle bones)")
+    calibrate_body.add_argument("--standing", action="store_true",
+                                help="accept a player standing with the arms down (the arms "
+                                "then follow the height)")
+    calibrate_body.add_argument("--out", type=Path, required=True,
+                                help="the body file to write (TOML)")
+    calibrate_body.set_defaults(handler=_calibrate_body)
+
     retarget = commands.add_parser(
         "retarget", help="a song's dance on a player's body, its contacts kept")
     retarget.add_argument("song", help="the song's id (in the songs folder) or its folder")
     who = retarget.add_mutually_exclusive_group(required=True)
     who.add_argument("--height", type=float, help="the player's height in metres")
     who.add_argument("--body", type=Path, help="a TOML file of segment lengths in metres "
-                     "(the fields of clonemotion.kinematics.Body)")
+                     "(the fields of clonemotion.kinematics.Body), or a body file from "
+                     "`clonemotion calibrate body`")
     retarget.add_argument("--output", type=Path,
                           help="the BVH to write (default: SONG-HEIGHTm.bvh here)")
     retarget.add_argument("--folder", type=Path, help="the songs folder (default: the "
@@ -419,24 +450,35 @@ def _songs_import(args: argparse.Namespace) -> int:
 
 
 def _read_body(path: Path):
-    import tomllib
+    from clonemotion.body.bodyfile import read_body
 
-    from clonemotion.kinematics import Body
+    return read_body(path)
 
-    try:
-        document = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such body file") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
-        raise ConfigError(f"{path}: cannot be read as TOML ({error})") from None
-    fields = list(Body.__dataclass_fields__)
-    missing = [f for f in fields if f not in document]
-    unknown = sorted(set(document) - set(fields))
-    if missing or unknown:
-        raise ConfigError(f"{path}: a body file gives exactly {', '.join(fields)} in metres"
-                          + (f"; missing {', '.join(missing)}" if missing else "")
-                          + (f"; unknown {', '.join(unknown)}" if unknown else ""))
-    return Body(**document)
+
+def _calibrate_body(args: argparse.Namespace) -> int:
+    import math
+
+    from clonemotion.body import calibrate
+    from clonemotion.body.bodyfile import write_body_file
+    from clonemotion.tracking.c3d import read_marker_c3d
+
+    if args.out.is_dir() or not args.out.parent.is_dir():
+        raise ConfigError(f"--out {args.out}: name a file in an existing folder")
+    marker_map = args.marker_map
+    if marker_map is not None and Path(marker_map).is_file():
+        marker_map = Path(marker_map).read_text(encoding="utf-8").strip()
+    recording = read_marker_c3d(args.markers, marker_map, args.up)
+    calibration = calibrate(recording.t_s, recording.positions_m, recording.visible,
+                            placement=args.placement, start_s=args.start_s,
+                            hold_s=args.hold_s, standing=args.standing)
+    write_body_file(args.out, calibration)
+    print(f"wrote {args.out}: a body {calibration.stature_m:.2f} m tall, arm span "
+          f"{calibration.arm_span_m:.2f} m, legs {calibration.leg_length_m:.2f} m, facing "
+          f"{math.degrees(calibration.facing_rad):.0f}° from -Z, confidence "
+          f"{calibration.confidence:.0%}")
+    for note in calibration.notes:
+        print(f"  note: {note}")
+    return 0
 
 
 def _retarget(args: argparse.Namespace) -> int:
