@@ -8,12 +8,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from benchmarks import body, bvh_fk, retarget
+from benchmarks import body, bvh_fk, retarget, trackers
 from clonemotion.atomicfile import write_atomic
 from clonemotion.corpus import corpus_dir
 from clonemotion.runtime import tune_allocator
 
-SUITES = (bvh_fk, retarget, body)
+SUITES = (bvh_fk, retarget, body, trackers)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
