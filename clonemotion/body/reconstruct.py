@@ -2,9 +2,10 @@
 
 Two paths give the same result: :class:`Reconstructor` takes one
 :class:`~clonemotion.tracking.frame.MarkerFrame` at a time (live play), :func:`reconstruct`
-takes a whole recording at once, vectorised over frames (replays, evaluation). Both run the same
-stage functions; only the two stateful stages differ in how they loop, and a test holds them
-equal to 1e-9.
+takes a whole recording at once, vectorised over frames (replays, evaluation). The batch path
+runs numpy stage functions over all frames; the live path runs the same stages in plain floats
+(numpy's per-call overhead on 3-vectors would cost it about 0.7 ms a frame instead of well under
+0.1 ms). A test holds the two paths equal to 1e-9, held markers and smoothing included.
 
 The stages, per frame:
 
@@ -111,7 +112,7 @@ def _unit(v: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     return np.where(ok, v / np.where(ok, length, 1.0), fallback)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Setup:
     """What the stages need from the calibration, computed once."""
 
@@ -121,6 +122,18 @@ class _Setup:
     facing_right: np.ndarray  # (3,)
     upper_m: np.ndarray  # (4,) upper bone of left arm, right arm, left leg, right leg
     lower_m: np.ndarray  # (4,) lower bone, the arms' to their marker
+
+    @cached_property
+    def facing_right_tuple(self) -> tuple[float, float, float]:
+        return tuple(float(v) for v in self.facing_right)  # type: ignore[return-value]
+
+    @cached_property
+    def upper_m_tuple(self) -> tuple[float, ...]:
+        return tuple(float(v) for v in self.upper_m)
+
+    @cached_property
+    def lower_m_tuple(self) -> tuple[float, ...]:
+        return tuple(float(v) for v in self.lower_m)
 
     @classmethod
     def of(cls, calibration: BodyCalibration) -> _Setup:
@@ -255,24 +268,205 @@ def _solve(setup: _Setup, markers: np.ndarray, right_smoothed: np.ndarray) -> np
     return out
 
 
-def _confidence(marker_confidence: np.ndarray) -> np.ndarray:
-    """Per-joint confidence ``(F, 22)`` from the markers' ``(F, 5)``."""
-    c = marker_confidence
-    out = np.empty((len(c), len(GAME_JOINTS)))
-    trunk = np.minimum(c[:, HEAD], np.maximum(c[:, LEFT_FOOT], c[:, RIGHT_FOOT]))
-    for name in _TRUNK_JOINTS:
-        out[:, J[name]] = trunk
-    out[:, J["head"]] = out[:, J["head_end"]] = c[:, HEAD]
+def _confidence_sources() -> np.ndarray:
+    """For each joint, the marker it hangs on (5 = the trunk: the head and a foot)."""
+    source = np.full(len(GAME_JOINTS), len(MARKERS))
+    source[[J["head"], J["head_end"]]] = HEAD
     for side, hand, foot in (("left", LEFT_HAND, LEFT_FOOT), ("right", RIGHT_HAND, RIGHT_FOOT)):
         for name in _ARM_JOINTS:
-            out[:, J[f"{side}_{name}"]] = np.minimum(c[:, hand], trunk)
+            source[J[f"{side}_{name}"]] = hand
         for name in _LEG_JOINTS:
-            out[:, J[f"{side}_{name}"]] = np.minimum(c[:, foot], trunk)
-    return out
+            source[J[f"{side}_{name}"]] = foot
+    return source
+
+
+_CONFIDENCE_SOURCE = _confidence_sources()
+_HANGS_ON_TRUNK = ~np.isin(_CONFIDENCE_SOURCE, (HEAD,))
+
+
+def _confidence(marker_confidence: np.ndarray) -> np.ndarray:
+    """Per-joint confidence ``(F, 22)`` from the markers' ``(F, 5)``: a limb is as sure as its
+    marker and the trunk it hangs from; the trunk as the head and the surer foot."""
+    c = marker_confidence
+    trunk = np.minimum(c[:, HEAD], np.maximum(c[:, LEFT_FOOT], c[:, RIGHT_FOOT]))
+    both = np.concatenate((c, trunk[:, None]), axis=1)[:, _CONFIDENCE_SOURCE]
+    return np.where(_HANGS_ON_TRUNK, np.minimum(both, trunk[:, None]), both)
 
 
 def _marker_confidence(seen: np.ndarray, estimated: np.ndarray) -> np.ndarray:
     return np.where(seen, np.where(estimated, ESTIMATED, SEEN), HELD)
+
+
+# --- the live path: the same stages for one frame, in plain floats -------------------------
+# numpy's per-call overhead (a microsecond or more per operation on 3-vectors) would cost the
+# live path about 0.7 ms a frame; these mirror _raw_right and _solve operation by operation
+# (a test holds the two paths equal to 1e-9).
+
+def _unit3(x: float, y: float, z: float, fallback: tuple[float, float, float]
+           ) -> tuple[float, float, float]:
+    length = math.sqrt(x * x + y * y + z * z)
+    if length > 1e-9:
+        return x / length, y / length, z / length
+    return fallback
+
+
+def _raw_right_one(setup: _Setup, m: list[list[float]]) -> tuple[float, float, float]:
+    fx, _, fz = setup.facing_right_tuple
+    x = m[RIGHT_FOOT][0] - m[LEFT_FOOT][0] + HANDS_IN_HEADING * (m[RIGHT_HAND][0]
+                                                                 - m[LEFT_HAND][0])
+    z = m[RIGHT_FOOT][2] - m[LEFT_FOOT][2] + HANDS_IN_HEADING * (m[RIGHT_HAND][2]
+                                                                 - m[LEFT_HAND][2])
+    return _unit3(x + FACING_PRIOR * fx, 0.0, z + FACING_PRIOR * fz, setup.facing_right_tuple)
+
+
+def _two_bone_one(root, target, upper, lower, pole):
+    """:func:`clonemotion.kinematics.ik.two_bone_ik` for one limb starting straight down."""
+    rx, ry, rz = root
+    dx, dy, dz = target[0] - rx, target[1] - ry, target[2] - rz
+    distance = math.sqrt(dx * dx + dy * dy + dz * dz)
+    if math.isfinite(distance) and distance > 1e-12:
+        dx, dy, dz = dx / distance, dy / distance, dz / distance
+    else:
+        dx, dy, dz = 0.0, -1.0, 0.0
+        distance = upper + lower if not math.isfinite(distance) else distance
+    reach = min(max(distance, abs(upper - lower)), upper + lower)
+    # Bend toward the pole's part across the line; failing that, the rest bend's (straight
+    # down), then a fixed perpendicular (as _any_perpendicular).
+    bend = None
+    for vx, vy, vz in (pole, (0.0, -upper, 0.0)):
+        along = vx * dx + vy * dy + vz * dz
+        px, py, pz = vx - along * dx, vy - along * dy, vz - along * dz
+        length = math.sqrt(px * px + py * py + pz * pz)
+        if math.isfinite(length) and length > 1e-12:
+            bend = (px / length, py / length, pz / length)
+            break
+    if bend is None:
+        hx, hy, hz = (0.0, 1.0, 0.0) if abs(dy) < 0.9 else (0.0, 0.0, 1.0)
+        bx, by, bz = dy * hz - dz * hy, dz * hx - dx * hz, dx * hy - dy * hx
+        length = math.sqrt(bx * bx + by * by + bz * bz)
+        bend = (bx / length, by / length, bz / length) if length > 1e-12 else (1.0, 0.0, 0.0)
+    along = (upper * upper - lower * lower + reach * reach) / (2.0 * reach) \
+        if reach > 1e-12 else 0.0
+    along = min(max(along, -upper), upper)
+    height = math.sqrt(max(upper * upper - along * along, 0.0))
+    mid = (rx + along * dx + height * bend[0], ry + along * dy + height * bend[1],
+           rz + along * dz + height * bend[2])
+    end = (rx + reach * dx, ry + reach * dy, rz + reach * dz)
+    return mid, end
+
+
+def _solve_one(setup: _Setup, m: list[list[float]], right: tuple[float, float, float]
+               ) -> list[float]:
+    """:func:`_solve` for one frame: joint positions as 66 floats, joint by joint."""
+    body, offsets = setup.calibration.body, setup.calibration.offsets
+    rx, ry, rz = _unit3(*right, setup.facing_right_tuple)
+    fx, fy, fz = rz, 0.0, -rx  # up x right
+    hu, hf = offsets.head_up_m, offsets.head_forward_m
+    head = (m[HEAD][0] - hf * fx, m[HEAD][1] - hu - hf * fy, m[HEAD][2] - hf * fz)
+    ankles = []
+    for marker, sign in ((LEFT_FOOT, -1.0), (RIGHT_FOOT, 1.0)):
+        out_m = offsets.foot_out_m * sign
+        ankles.append((
+            m[marker][0] - (offsets.foot_forward_m * fx + out_m * rx),
+            m[marker][1] - (offsets.foot_up_m + offsets.foot_forward_m * fy + out_m * ry),
+            m[marker][2] - (offsets.foot_forward_m * fz + out_m * rz)))
+    lowest = min(ankles[0][1], ankles[1][1])
+    weights = [1.0 / (0.03 + a[1] - lowest) for a in ankles]
+    total = weights[0] + weights[1]
+    support = tuple((weights[0] * ankles[0][k] + weights[1] * ankles[1][k]) / total
+                    for k in range(3))
+    trunk_m = body.spine_m + body.neck_m + body.head_m
+    reach_m = LEG_REACH * (body.thigh_m + body.shin_m)
+    upright_y = head[1] - trunk_m
+    straight_y = support[1] + reach_m
+    pelvis_y = upright_y + LEG_STRAIGHTNESS * max(straight_y - upright_y, 0.0)
+    pelvis_y = min(pelvis_y, head[1] - MIN_TRUNK_RISE * trunk_m)
+    across_m = math.sqrt(max(trunk_m ** 2 - (head[1] - pelvis_y) ** 2, 0.0))
+    lx, lz = (support[0] - head[0] - LEAN_FORWARD_M * fx,
+              support[2] - head[2] - LEAN_FORWARD_M * fz)
+    ux, _, uz = _unit3(lx, 0.0, lz, (-fx, -fy, -fz))
+    pelvis = [head[0] + across_m * ux, pelvis_y, head[2] + across_m * uz]
+    half_hips = 0.5 * body.hip_width_m
+    drop = 0.0
+    for ankle, sign in zip(ankles, (-1.0, 1.0)):
+        if ankle[1] - lowest < STANDING_LIFT_M:
+            tx = ankle[0] - (pelvis[0] + half_hips * sign * rx)
+            ty = ankle[1] - (pelvis[1] + half_hips * sign * ry)
+            tz = ankle[2] - (pelvis[2] + half_hips * sign * rz)
+            drop = max(drop, -ty - math.sqrt(max(reach_m ** 2 - (tx * tx + tz * tz), 0.0)))
+    pelvis[1] -= drop
+    px, py, pz = pelvis
+    up = _unit3(head[0] - px, head[1] - py, head[2] - pz, (0.0, 1.0, 0.0))
+    out = [0.0] * (3 * len(GAME_JOINTS))  # flat: np.array of floats is twice as fast
+    pelvis_t = (px, py, pz)
+    spine_m, neck_m = body.spine_m, body.neck_m
+    chest = (px + spine_m * up[0], py + spine_m * up[1], pz + spine_m * up[2])
+    cx, cy, cz = chest
+    neck_to_head = neck_m + body.head_m
+    to_top = neck_to_head + body.head_top_m
+    out[0:3] = out[3:6] = pelvis_t
+    out[6:9] = chest
+    out[9:12] = (cx + neck_m * up[0], cy + neck_m * up[1], cz + neck_m * up[2])
+    out[12:15] = (cx + neck_to_head * up[0], cy + neck_to_head * up[1],
+                  cz + neck_to_head * up[2])
+    out[15:18] = (cx + to_top * up[0], cy + to_top * up[1], cz + to_top * up[2])
+
+    lh, rh = m[LEFT_HAND], m[RIGHT_HAND]
+    hands = _unit3(rh[0] - lh[0], rh[1] - lh[1], rh[2] - lh[2], (rx, ry, rz))
+    sx, sy, sz = (rx + SHOULDERS_TO_HANDS * hands[0], ry + SHOULDERS_TO_HANDS * hands[1],
+                  rz + SHOULDERS_TO_HANDS * hands[2])
+    dot = sx * up[0] + sy * up[1] + sz * up[2]
+    srx, sry, srz = _unit3(sx - dot * up[0], sy - dot * up[1], sz - dot * up[2], (rx, ry, rz))
+    dot = rx * up[0] + ry * up[1] + rz * up[2]
+    prx, pry, prz = _unit3(rx - dot * up[0], ry - dot * up[1], rz - dot * up[2], (rx, ry, rz))
+    half_shoulders = 0.5 * body.shoulder_width_m
+    forearm_m, hand_m, foot_m = body.forearm_m, body.hand_m, body.foot_m
+    fdx, fdy, fdz = foot_m * _COS_30 * fx, foot_m * (_COS_30 * fy - 0.5), foot_m * _COS_30 * fz
+    e0, e1, e2 = ELBOW_POLE
+    k0, k1, k2 = KNEE_POLE
+    arm_pole = (e0 * up[0] + e1 * fx, e0 * up[1] + e1 * fy, e0 * up[2] + e1 * fz)
+    leg_pole = (k1 * fx, k0 + k1 * fy, k1 * fz)
+    uppers, lowers = setup.upper_m_tuple, setup.lower_m_tuple
+    for limb, sign, joints in ((0, -1.0, _LEFT_LIMB), (1, 1.0, _RIGHT_LIMB)):
+        (shoulder_at, elbow_at, hand_at, hand_end_at, hip_at, knee_at, foot_at,
+         foot_end_at) = joints
+        hs = half_shoulders * sign
+        shoulder = (cx + hs * srx, cy + hs * sry, cz + hs * srz)
+        es = e2 * sign
+        pole = (arm_pole[0] + es * srx, arm_pole[1] + es * sry, arm_pole[2] + es * srz)
+        elbow, end = _two_bone_one(shoulder, rh if limb else lh, uppers[limb], lowers[limb],
+                                   pole)
+        lx_, ly_, lz_ = _unit3(end[0] - elbow[0], end[1] - elbow[1], end[2] - elbow[2],
+                               (0.0, -1.0, 0.0))
+        wx, wy, wz = (elbow[0] + forearm_m * lx_, elbow[1] + forearm_m * ly_,
+                      elbow[2] + forearm_m * lz_)
+        out[shoulder_at:shoulder_at + 3] = shoulder
+        out[elbow_at:elbow_at + 3] = elbow
+        out[hand_at:hand_at + 3] = (wx, wy, wz)
+        out[hand_end_at:hand_end_at + 3] = (wx + hand_m * lx_, wy + hand_m * ly_,
+                                            wz + hand_m * lz_)
+        hh = half_hips * sign
+        hip = (px + hh * prx, py + hh * pry, pz + hh * prz)
+        ks = k2 * sign
+        pole = (leg_pole[0] + ks * prx, leg_pole[1] + ks * pry, leg_pole[2] + ks * prz)
+        knee, ankle = _two_bone_one(hip, ankles[limb], uppers[2 + limb], lowers[2 + limb],
+                                    pole)
+        out[hip_at:hip_at + 3] = hip
+        out[knee_at:knee_at + 3] = knee
+        out[foot_at:foot_at + 3] = ankle
+        out[foot_end_at:foot_end_at + 3] = (ankle[0] + fdx, ankle[1] + fdy,
+                                            ankle[2] + fdz)
+    return out
+
+
+def _limb_joints(side: str) -> tuple[int, ...]:
+    """Where each joint of a side's arm and leg starts in the flat output."""
+    return tuple(3 * J[f"{side}_{name}"] for name in (
+        "shoulder", "elbow", "hand", "hand_end", "hip", "knee", "foot", "foot_end"))
+
+
+_LEFT_LIMB, _RIGHT_LIMB = _limb_joints("left"), _limb_joints("right")
+assert GAME_JOINTS[:6] == ("pelvis", "spine", "chest", "neck", "head", "head_end")
 
 
 # --- joint angles -----------------------------------------------------------------------------
@@ -415,7 +609,8 @@ class Reconstructor:
     def __init__(self, calibration: BodyCalibration) -> None:
         self._setup = _Setup.of(calibration)
         self._last = self._setup.rest_markers_m.copy()
-        self._right: np.ndarray | None = None
+        self._right: tuple[float, float, float] | None = None
+        self._confidences: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
 
     @property
     def calibration(self) -> BodyCalibration:
@@ -423,14 +618,21 @@ class Reconstructor:
 
     def update(self, frame: MarkerFrame) -> Pose:
         seen = frame.visible
-        positions = frame.positions_m
         last = self._last
-        last[seen] = positions[seen]
-        markers = last[None]
-        raw = _raw_right(self._setup, markers)[0]
-        right = raw if self._right is None else SMOOTHING * raw + (1.0 - SMOOTHING) * self._right
+        last[seen] = frame.positions_m[seen]
+        markers = last.tolist()
+        raw = _raw_right_one(self._setup, markers)
+        previous = self._right
+        right = raw if previous is None else tuple(
+            SMOOTHING * raw[k] + (1.0 - SMOOTHING) * previous[k] for k in range(3))
         self._right = right
-        joints = _solve(self._setup, markers, right[None])[0]
-        marker_confidence = _marker_confidence(seen, frame.estimated)[None]
-        return Pose(frame.t_s, joints, _confidence(marker_confidence)[0], marker_confidence[0],
-                    self._setup.skeleton)
+        joints = np.array(_solve_one(self._setup, markers, right)).reshape(-1, 3)
+        key = seen.tobytes() + frame.estimated.tobytes()
+        confidences = self._confidences.get(key)
+        if confidences is None:  # a few hundred patterns at most: computed once each
+            marker_confidence = _marker_confidence(seen, frame.estimated)
+            joint_confidence = _confidence(marker_confidence[None])[0]
+            marker_confidence.setflags(write=False)
+            joint_confidence.setflags(write=False)
+            confidences = self._confidences[key] = (joint_confidence, marker_confidence)
+        return Pose(frame.t_s, joints, confidences[0], confidences[1], self._setup.skeleton)
