@@ -342,6 +342,7 @@ class FakeMotive:
         self.answers = {natnet.NAT_CONNECT: server_info,
                         natnet.NAT_REQUEST_MODELDEF: definitions}
         self.received: list[int] = []
+        self.disconnected = threading.Event()
         self.client = None
         self.connected = threading.Event()
         self._stop = threading.Event()
@@ -360,6 +361,8 @@ class FakeMotive:
                 continue
             message = struct.unpack_from("<H", data)[0]
             self.received.append(message)
+            if message == natnet.NAT_DISCONNECT:
+                self.disconnected.set()
             self.client = client
             if message in self.answers:
                 self.socket.sendto(self.answers[message], client)
@@ -389,8 +392,9 @@ def test_unicast_connects_asks_for_definitions_and_maps_marker_names(packets):
         assert frame.visible[0] and frame.visible[1]
     finally:
         source.close()
+        said_goodbye = motive.disconnected.wait(2.0)
         motive.close()
-    assert natnet.NAT_DISCONNECT in motive.received
+    assert said_goodbye
 
 
 def test_a_server_streaming_another_natnet_version_is_reported_and_not_misread(packets):

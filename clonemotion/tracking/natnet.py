@@ -569,7 +569,10 @@ class NatNetSource:
                            "listening")
                 self._stop.wait(0.1)
                 continue
-            self.receive(data, self._clock())
+            try:
+                self.receive(data, self._clock())
+            except Exception:  # a fault of ours must not kill the reader: count, go on
+                self.corrupt_packets += 1
 
     def _check_silence(self) -> None:
         if not self._silent and self._clock() - self._last_packet_t_s >= SILENCE_S:

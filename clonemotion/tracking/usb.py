@@ -272,7 +272,8 @@ class UsbTrackerSource:
         if self.rate_hz:
             if not identity.min_rate_hz <= self.rate_hz <= identity.max_rate_hz:
                 raise TrackerError(f"tracker.rate_hz = {self.rate_hz}: the USB tracker runs "
-                                   f"at {identity.min_rate_hz} to {identity.max_rate_hz} Hz")
+                                   f"at {identity.min_rate_hz} to {identity.max_rate_hz} Hz; "
+                                   "set a rate in that range, or 0 for its own")
             self._control_out(usbproto.Request.SET_RATE, self.rate_hz)
         self._control_out(usbproto.Request.START)
         self.identity = identity
@@ -307,7 +308,10 @@ class UsbTrackerSource:
             except Exception as error:
                 self._read_failed(error)
                 continue
-            self._received(bytes(buffer[:size]), self._clock())
+            try:
+                self._received(bytes(buffer[:size]), self._clock())
+            except Exception:  # a fault of ours must not kill the reader: count, go on
+                self.corrupt_reports += 1
 
     def _read_failed(self, error: Exception) -> None:
         usb_core = _usb_core()
