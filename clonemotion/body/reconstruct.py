@@ -18,10 +18,13 @@ The stages, per frame:
    frequencies is ``(1 - a) / a`` frames). Forward is ``up x right``.
 3. **Joints of the markers.** Head joint and ankles are the markers less their calibrated
    offsets (body frame); a hand marker stays a target at ``hand_along_m`` beyond the wrist.
-4. **Root and trunk.** The pelvis stands between the feet and the head, more under the head
-   than over the feet (``PELVIS_UNDER_HEAD``), the weight on the lower foot; its height puts the
-   head joint one straight trunk (spine + neck + head) above it, lowered where a leg could not
-   otherwise reach its ankle. Chest, neck, head and head top lie along the pelvis → head line.
+4. **Root and trunk.** The pelvis is one straight trunk (spine + neck + head) from the head
+   joint. Two guesses are averaged (``PELVIS_OVER_SUPPORT``): a trunk leaning toward the
+   supporting foot (the lower one; forward when the head is over it) from a pelvis whose height
+   lies ``LEG_STRAIGHTNESS`` of the way from "upright trunk over bent knees" to "standing leg
+   straight"; and a pelvis straight over the supporting foot. It is then lowered where a
+   standing leg could not reach its ankle. Chest, neck, head and head top lie along the
+   pelvis → head line.
 5. **Shoulders and hips** at half their widths either side of the chest and pelvis, along the
    heading's right axis (the shoulders turned toward the hands line: the upper body twists).
 6. **Limbs** by analytic two-bone IK (:func:`clonemotion.kinematics.ik.two_bone_ik`) with poles
@@ -83,6 +86,8 @@ FACING_PRIOR = 0.1
 LEG_STRAIGHTNESS = 0.5
 LEAN_FORWARD_M = 0.1
 MIN_TRUNK_RISE = 0.3
+PELVIS_OVER_SUPPORT = 0.5
+MAX_TRUNK_ACROSS = 0.8
 STANDING_LIFT_M = 0.05
 SHOULDERS_TO_HANDS = 0.3
 LEG_REACH = 1.0  # of thigh + shin: a standing leg may be straight
@@ -216,6 +221,17 @@ def _solve(setup: _Setup, markers: np.ndarray, right_smoothed: np.ndarray) -> np
     lean[:, 1] = 0.0
     pelvis = head + across_m[:, None] * _unit(lean, -forward)
     pelvis[:, 1] = pelvis_y
+    # ... moved PELVIS_OVER_SUPPORT of the way to a pelvis over the supporting foot, the head
+    # one trunk length above it.
+    over = support - head
+    over[:, 1] = 0.0
+    over_m = np.sqrt(np.einsum("fi,fi->f", over, over))
+    limit_m = MAX_TRUNK_ACROSS * trunk_m
+    over *= (np.minimum(over_m, limit_m) / np.maximum(over_m, 1e-9))[:, None]
+    over_m = np.minimum(over_m, limit_m)
+    over += head
+    over[:, 1] = head[:, 1] - np.sqrt(trunk_m ** 2 - over_m ** 2)
+    pelvis += PELVIS_OVER_SUPPORT * (over - pelvis)
     # Lower the pelvis where a standing leg could not reach its ankle from it.
     hips = pelvis[:, None] + (0.5 * body.hip_width_m) * side * right[:, None]
     to_ankle = ankles - hips
@@ -386,6 +402,14 @@ def _solve_one(setup: _Setup, m: list[list[float]], right: tuple[float, float, f
               support[2] - head[2] - LEAN_FORWARD_M * fz)
     ux, _, uz = _unit3(lx, 0.0, lz, (-fx, -fy, -fz))
     pelvis = [head[0] + across_m * ux, pelvis_y, head[2] + across_m * uz]
+    ox, oz = support[0] - head[0], support[2] - head[2]
+    over_m = math.sqrt(ox * ox + oz * oz)
+    limit_m = MAX_TRUNK_ACROSS * trunk_m
+    shrink = min(over_m, limit_m) / max(over_m, 1e-9)
+    ox, oz = ox * shrink, oz * shrink
+    over_m = min(over_m, limit_m)
+    over = (ox + head[0], head[1] - math.sqrt(trunk_m ** 2 - over_m ** 2), oz + head[2])
+    pelvis = [pelvis[k] + PELVIS_OVER_SUPPORT * (over[k] - pelvis[k]) for k in range(3)]
     half_hips = 0.5 * body.hip_width_m
     drop = 0.0
     for ankle, sign in zip(ankles, (-1.0, 1.0)):
