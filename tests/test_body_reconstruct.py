@@ -203,3 +203,18 @@ def test_the_output_is_the_game_skeleton_of_the_calibrated_body():
     assert poses.positions_m.shape == (1, 22, 3) and poses.local_quats.shape == (1, 22, 4)
     empty = reconstruct(calibration_of_body(body), np.zeros(0), np.zeros((0, 5, 3)))
     assert empty.positions_m.shape == (0, 22, 3)
+
+
+@given(positions=arrays(float, (12, 5, 3), elements=st.floats(-3.0, 3.0)),
+       visible=arrays(bool, (12, 5)))
+def test_no_nan_from_markers_anywhere_even_all_on_one_point(positions, visible):
+    """Markers in impossible places (crossed, on top of each other, under the floor) still
+    give a finite pose, the same on both paths."""
+    positions = positions.copy()
+    positions[3] = positions[3, 0]  # every marker on one point
+    calibration = calibration_of_body(Body.from_stature(1.7))
+    batch = reconstruct(calibration, np.arange(12) / 60, positions, visible)
+    assert np.isfinite(batch.positions_m).all() and np.isfinite(batch.joint_angles).all()
+    assert np.isfinite(batch.local_quats).all()
+    live = _live(calibration, np.arange(12) / 60, positions, visible)
+    assert np.abs(np.stack([p.positions_m for p in live]) - batch.positions_m).max() < 1e-9
