@@ -72,12 +72,6 @@ def perform(motion: Motion, t_s: np.ndarray, *, delay_s: Delay = 0.0, noise_m: f
     ``seed`` gives the same performance.
     """
     t_s = np.asarray(t_s, dtype=float).reshape(-1)
-    if not 0.0 <= dropout < 1.0:
-        raise ValueError(f"dropout is a fraction from 0 up to 1, got {dropout}")
-    if noise_m < 0 or not np.isfinite(noise_m):
-        raise ValueError(f"noise_m must be a finite distance ≥ 0, got {noise_m}")
-    if dropout_run_frames < 1:
-        raise ValueError(f"dropout_run_frames must be at least 1, got {dropout_run_frames}")
     delays = delay_s(t_s) if callable(delay_s) else np.full(t_s.shape, float(delay_s))
     delays = np.broadcast_to(np.asarray(delays, dtype=float), t_s.shape)
 
@@ -91,11 +85,29 @@ def perform(motion: Motion, t_s: np.ndarray, *, delay_s: Delay = 0.0, noise_m: f
         mean = offsets.mean(axis=0, keepdims=True)
         markers = floor_point + mean + scale[None, :, None] * (offsets - mean)
     positions = _interpolate(markers, motion.fps, t_s - delays)
+    return degrade(positions, noise_m=noise_m, dropout=dropout,
+                   dropout_markers=dropout_markers, dropout_run_frames=dropout_run_frames,
+                   seed=seed)
 
+
+def degrade(positions_m: np.ndarray, *, noise_m: float = 0.0, dropout: float = 0.0,
+            dropout_markers: Sequence[str] | None = None, dropout_run_frames: int = 1,
+            seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Noise and dropouts (as in :func:`perform`) on clean ``(F, 5, 3)`` marker positions.
+
+    Returns new ``positions_m`` (NaN where lost) and ``visible`` ``(F, 5)``.
+    """
+    if not 0.0 <= dropout < 1.0:
+        raise ValueError(f"dropout is a fraction from 0 up to 1, got {dropout}")
+    if noise_m < 0 or not np.isfinite(noise_m):
+        raise ValueError(f"noise_m must be a finite distance ≥ 0, got {noise_m}")
+    if dropout_run_frames < 1:
+        raise ValueError(f"dropout_run_frames must be at least 1, got {dropout_run_frames}")
+    positions = np.array(positions_m, dtype=float)
     rng = np.random.default_rng(seed)
     if noise_m > 0:
         positions = positions + rng.normal(0.0, noise_m, positions.shape)
-    visible = np.ones(positions.shape[:2], dtype=bool)
+    visible = np.isfinite(positions).all(axis=-1)
     if dropout > 0:
         start_rate = 1.0 - (1.0 - dropout) ** (1.0 / dropout_run_frames)
         starts = rng.random(visible.shape) < start_rate
@@ -106,7 +118,7 @@ def perform(motion: Motion, t_s: np.ndarray, *, delay_s: Delay = 0.0, noise_m: f
             keep = np.ones(len(MARKERS), dtype=bool)
             keep[_marker_index(list(dropout_markers), "dropout_markers")] = False
             lost[:, keep] = False
-        visible = ~lost
+        visible &= ~lost
     positions[~visible] = np.nan
     return positions, visible
 
@@ -154,6 +166,15 @@ def scramble(t_s: np.ndarray, positions_m: np.ndarray, visible: np.ndarray, *,
                                  source_t_s=float(t_s[k]), sequence=k))
         truth.append(labels[order])
     return Scrambled(tuple(clouds), tuple(truth))
+
+
+def labeling_trial(t_s: np.ndarray, positions_m: np.ndarray, *, noise_m: float = 0.003,
+                   dropout: float = 0.1, ghosts_per_frame: int = 2, seed: int = 0) -> Scrambled:
+    """The labeling test of the tests and the benchmark, built one way for both: clean markers
+    ``(F, 5, 3)`` with Gaussian noise, random dropouts per marker and frame, shuffled, and
+    ghost points added (:func:`scramble`)."""
+    noisy, visible = degrade(positions_m, noise_m=noise_m, dropout=dropout, seed=seed)
+    return scramble(t_s, noisy, visible, ghosts_per_frame=ghosts_per_frame, seed=seed + 1)
 
 
 class SyntheticSource:

@@ -1,0 +1,534 @@
+"""Labeling: which of a passive tracker's unlabelled points is which of the five markers.
+
+Each marker is a track: a constant-velocity Kalman filter per track (the three axes independent
+and alike, so each track carries one 2 × 2 covariance of position and velocity). Every sample:
+
+1. **Predict** each track to the sample's time. The process noise of a track adapts to how the
+   marker moves: a surprise (a large innovation) raises it at once, calm lowers it quickly, so
+   a racket hand in its swing gets a wide gate and a standing foot a tight one.
+2. **Assign** points to tracks with :func:`scipy.optimize.linear_sum_assignment` on the
+   negative log-likelihood of each point under each track's predicted Gaussian. A point outside
+   a track's gate (Mahalanobis distance, chi-square) can never go to it; a track may also take
+   no point, at the price of a ghost being that likely there (ghost density and detection
+   probability), so ghosts far out in a gate and a marker hidden behind the body stay apart.
+3. **Update** the tracks that took a point; tracks that did not coast on their prediction.
+   A point taken after a miss, or far out in the gate, is doubtful: the track keeps, for one
+   sample, the state it would have without it, and returns to that state when the next sample
+   says the point was a ghost (the two samples scored together: a small multi-hypothesis step).
+   A marker coasting for at most ``max_predict_s`` is reported at its predicted position with
+   ``estimated`` set (live gap filling); beyond that it is *lost*: reported invisible, and it
+   no longer gates points.
+4. **Re-acquire** lost markers from *candidates*: unassigned points that persisted for
+   ``confirm_frames`` samples, each close to the last (ghosts come and go, markers stay). A
+   candidate must fit the body: the head well above the feet and over them, the feet near the
+   floor and under the head, the hands within reach of the head, and left and right on their
+   side of the body's lateral axis (kept from the seed pose and the tracked markers).
+
+Seeding: the calibration pose ``(5, 3)`` (metres, world frame, ``MARKERS`` order), or, without
+one, the first sample of exactly five points that fits the body standing as for calibration
+(head highest, the feet the two lowest, left at -X: the player faces -Z).
+
+Shapes: a cloud's points ``(n, 3)``; track positions and velocities ``(5, 3)``; covariances
+``(5, 3)`` as ``(var p, cov p v, var v)`` per axis; an assignment ``(5,)`` of point indices,
+-1 for none. The live path handles one sample at a time, so it is written for few numpy calls
+per sample rather than for arrays over frames.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+from scipy.stats import chi2
+
+from clonemotion.kinematics.markers import MARKERS
+from clonemotion.tracking.frame import MarkerFrame
+from clonemotion.tracking.source import PointCloud, StatusEvent
+
+HEAD, LEFT_HAND, RIGHT_HAND, LEFT_FOOT, RIGHT_FOOT = range(len(MARKERS))
+_NO_POINT = 1e9  # cost of a forbidden pairing (linear_sum_assignment takes no infinities)
+
+
+@dataclass(frozen=True)
+class LabelingOptions:
+    """How the labeler trusts what it sees. Distances in metres, times in seconds."""
+
+    noise_m: float = 0.003  # the tracker's measurement noise (standard deviation per axis)
+    gate_probability: float = 0.9999  # share of true points a track's gate lets in
+    # Acceleration noise intensity, m²/s³: the floor a calm marker falls back to, and how fast
+    # it falls back (fraction kept per sample).
+    min_process_noise: float = 20.0
+    max_process_noise: float = 2500.0  # a racket hand's swing: 14 cm off a straight line
+    process_noise_decay: float = 0.6
+    # How many stray points (reflections, ghosts) a cubic metre holds per sample, and how often
+    # the tracker sees a marker: together they price leaving a track without a point.
+    ghost_density_per_m3: float = 1.0
+    detection_probability: float = 0.9
+    doubt_d2: float = 9.0  # a point this far out (squared sigmas) may be a ghost
+    backup_margin: float = 2.0  # how much better (-2 log density) the state without it must be
+    max_predict_s: float = 0.1  # longest occlusion filled by prediction (marked estimated)
+    confirm_frames: int = 3  # samples a new point must persist before it may become a marker
+    candidate_gate_m: float = 0.3  # how far a candidate point may move between samples
+    max_speed_m_s: float = 15.0  # fastest a marker moves (a racket hand: 13.5 m/s)
+    seed_speed_m_s: float = 3.0  # how fast a marker may be moving when the labels are seeded
+
+
+class _Track:
+    """One marker's constant-velocity Kalman filter, the axes alike: position and velocity
+    (3 floats each), the covariance of each axis ``(var p, cov p v, var v)``, the acceleration
+    noise intensity ``q`` (m²/s³) and the time since it last took a point. Plain floats: with
+    five tracks a sample, numpy's cost per call would outweigh the arithmetic."""
+
+    __slots__ = ("position", "velocity", "p00", "p01", "p11", "q", "missed_s")
+
+    def __init__(self, position: list[float], velocity: list[float], p00: float, p01: float,
+                 p11: float, q: float, missed_s: float = 0.0) -> None:
+        self.position, self.velocity = position, velocity
+        self.p00, self.p01, self.p11, self.q, self.missed_s = p00, p01, p11, q, missed_s
+
+    def copy(self) -> _Track:
+        return _Track(list(self.position), list(self.velocity), self.p00, self.p01, self.p11,
+                      self.q, self.missed_s)
+
+    def predict(self, dt: float) -> None:
+        p, v = self.position, self.velocity
+        p[0] += dt * v[0]
+        p[1] += dt * v[1]
+        p[2] += dt * v[2]
+        q = self.q
+        self.p00 += 2 * dt * self.p01 + dt * dt * self.p11 + q * dt ** 3 / 3
+        self.p01 += dt * self.p11 + q * dt * dt / 2
+        self.p11 += q * dt
+
+    def update(self, point: list[float], variance: float) -> None:
+        """Kalman update with a measured point."""
+        p, v = self.position, self.velocity
+        dx, dy, dz = point[0] - p[0], point[1] - p[1], point[2] - p[2]
+        gain_p, gain_v = self.p00 / variance, self.p01 / variance
+        p[0] += gain_p * dx
+        p[1] += gain_p * dy
+        p[2] += gain_p * dz
+        v[0] += gain_v * dx
+        v[1] += gain_v * dy
+        v[2] += gain_v * dz
+        self.p11 -= gain_v * self.p01
+        self.p00 *= 1.0 - gain_p
+        self.p01 *= 1.0 - gain_p
+        self.missed_s = 0.0
+
+    def costs(self, points: list[list[float]], r: float, gate: float) -> tuple[list[float], float]:
+        """-2 log density of each point under the prediction (_NO_POINT outside the gate),
+        and the innovation variance."""
+        variance = self.p00 + r
+        log_det = 3.0 * math.log(2 * math.pi * variance)
+        x, y, z = self.position
+        limit = gate * variance
+        row = []
+        for px, py, pz in points:
+            squared = (px - x) ** 2 + (py - y) ** 2 + (pz - z) ** 2
+            row.append(squared / variance + log_det if squared < limit else _NO_POINT)
+        return row, variance
+
+
+class Labeler:
+    """Labels point clouds as the five markers, one sample at a time (see the module docstring).
+
+    ``rate_hz`` is the tracker's sample rate (used where a sample's time step is unknown);
+    ``seed`` the calibration pose ``(5, 3)``, or None to seed from the first sample that fits
+    the body. After each :meth:`label`, ``assignment`` holds the cloud's point index each
+    marker got (-1: none; a marker filled by prediction has none).
+    """
+
+    def __init__(self, rate_hz: float, seed: np.ndarray | None = None,
+                 options: LabelingOptions | None = None) -> None:
+        if not (np.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"rate_hz must be positive, got {rate_hz}")
+        self.rate_hz = float(rate_hz)
+        self.options = options or LabelingOptions()
+        o = self.options
+        self._gate = float(chi2.ppf(o.gate_probability, 3))
+        self._r = o.noise_m ** 2
+        # -2 log of the density at which a point is as likely a ghost as this marker
+        clutter = o.ghost_density_per_m3 * (1 - o.detection_probability) / o.detection_probability
+        self._miss_cost = -2.0 * math.log(max(clutter, 1e-12))
+        count = len(MARKERS)
+        self._miss_rows = [[self._miss_cost if i == j else _NO_POINT for j in range(count)]
+                           for i in range(count)]
+        self._tracks = [_Track([0.0] * 3, [0.0] * 3, self._r, 0.0, 1.0, o.min_process_noise)
+                        for _ in range(count)]
+        # one-sample backups: (the track without its doubtful point, what that point cost,
+        # what the alternative cost)
+        self._backups: dict[int, tuple[_Track, float, float]] = {}
+        self._tracked = [False] * count  # not lost
+        self._last_seen = [[0.0] * 3 for _ in range(count)]  # where its last point was
+        self._last_t: float | None = None
+        self._dt = 1.0 / self.rate_hz
+        self._candidates: list[_Candidate] = []
+        self._lateral = np.array([1.0, 0.0, 0.0])  # the player's right, horizontal
+        self.assignment = np.full(count, -1)
+        if seed is not None:
+            self.reset(seed)
+
+    @property
+    def seeded(self) -> bool:
+        return any(self._tracked) or self._last_t is not None
+
+    def reset(self, seed: np.ndarray) -> None:
+        """Start again from a known pose ``(5, 3)`` (a calibration); NaN rows start lost."""
+        seed = np.asarray(seed, dtype=float).reshape(len(MARKERS), 3)
+        known = np.isfinite(seed).all(axis=1)
+        o = self.options
+        for i, track in enumerate(self._tracks):
+            # velocity unknown: a few m/s, moving as a limb in a dance may
+            track.__init__(seed[i].tolist() if known[i] else [0.0] * 3, [0.0] * 3, self._r,
+                           0.0, o.seed_speed_m_s ** 2, o.max_process_noise / 4)
+            self._last_seen[i] = list(track.position)
+        self._tracked = known.tolist()
+        self._backups = {}
+        self._candidates = []
+        lateral = _lateral_from(seed, known)
+        if lateral is not None:
+            self._lateral = lateral
+
+    # -- one sample ------------------------------------------------------------------------
+
+    def label(self, cloud: PointCloud) -> MarkerFrame:
+        """The five markers in this cloud; samples must come in time order."""
+        positions, visible, estimated = self._step(cloud)
+        return MarkerFrame(cloud.t_s, positions, visible, source_t_s=cloud.source_t_s,
+                           sequence=cloud.sequence, estimated=estimated)
+
+    def _step(self, cloud: PointCloud) -> tuple[list, list[bool], list[bool]]:
+        array = np.asarray(cloud.points_m, dtype=float).reshape(-1, 3)
+        if not np.isfinite(array).all():
+            array = array[np.isfinite(array).all(axis=1)]
+        points = array.tolist()
+        count = len(MARKERS)
+        nan = [math.nan] * 3
+        if self._last_t is None and not any(self._tracked):
+            self.assignment = np.full(count, -1)
+            if not self._seed_from(array):
+                return [nan] * count, [False] * count, [False] * count
+            self._last_t = cloud.t_s
+            self.assignment = self._seed_order
+            return array[self._seed_order], [True] * count, [False] * count
+        dt = cloud.t_s - self._last_t if self._last_t is not None else 1.0 / self.rate_hz
+        if not dt > 0:
+            dt = 1.0 / self.rate_hz
+        self._last_t = cloud.t_s
+        self._dt = dt
+        for track in self._tracks:
+            track.predict(dt)
+        for backup, _, _ in self._backups.values():
+            backup.predict(dt)
+        taken = self._assign(points)
+        limit = self.options.max_predict_s + 1e-9
+        for i, track in enumerate(self._tracks):
+            if taken[i] < 0:
+                track.missed_s += dt
+                if track.missed_s > limit:
+                    self._tracked[i] = False
+        if self._candidates or -1 in taken:
+            self._reacquire(points, taken)
+        self.assignment = np.array(taken)
+        visible = [t >= 0 or tracked for t, tracked in zip(taken, self._tracked)]
+        # a labelled marker is where its point was; a coasting one where it is predicted
+        positions = [points[t] if t >= 0 else track.position if shown else nan
+                     for track, t, shown in zip(self._tracks, taken, visible)]
+        estimated = [shown and t < 0 for t, shown in zip(taken, visible)]
+        return positions, visible, estimated
+
+    def _assign(self, points: list[list[float]]) -> list[int]:
+        """Points to tracks, and the Kalman update of the tracks that took one."""
+        count = len(MARKERS)
+        taken = [-1] * count
+        if not points or not any(self._tracked):
+            self._backups = {}
+            return taken
+        rows, variances = [], []
+        for i, track in enumerate(self._tracks):
+            if self._tracked[i]:
+                row, variance = track.costs(points, self._r, self._gate)
+            else:
+                row, variance = [_NO_POINT] * len(points), 0.0
+            rows.append(row + self._miss_rows[i])
+            variances.append(variance)
+        _, columns = linear_sum_assignment(np.array(rows))
+        n = len(points)
+        costs = [self._miss_cost] * count
+        for i, j in enumerate(columns.tolist()):
+            if j < n and self._tracked[i]:
+                taken[i] = j
+                costs[i] = rows[i][j]
+        if self._backups:
+            self._resolve_backups(points, taken, costs, variances)
+        o = self.options
+        dt3 = self._dt ** 3
+        for i, j in enumerate(taken):
+            if j < 0:
+                continue
+            track = self._tracks[i]
+            point = points[j]
+            x, y, z = track.position
+            squared = (point[0] - x) ** 2 + (point[1] - y) ** 2 + (point[2] - z) ** 2
+            # A point after a miss, or far out in the gate, may be a ghost: keep the track
+            # without it for one sample (see _resolve_backups).
+            if track.missed_s > 0 or squared > o.doubt_d2 * variances[i]:
+                self._backups[i] = self._alternative(i, rows[i][:n], taken, points,
+                                                     variances[i], costs[i])
+            track.update(point, variances[i])
+            # The intensity that would have made this innovation a one-sigma one: taken at
+            # once when larger, decaying otherwise.
+            track.q = min(max(track.q * o.process_noise_decay, squared / dt3,
+                              o.min_process_noise), o.max_process_noise)
+            self._last_seen[i] = list(points[j])
+        return taken
+
+    def _alternative(self, i: int, row: list[float], taken: list[int],
+                     points: list[list[float]], variance: float, cost: float
+                     ) -> tuple[_Track, float, float]:
+        """Track ``i`` without its doubtful point: updated with the next best free point in
+        its gate, or coasting when there is none; with the two choices' costs."""
+        alternative = self._tracks[i].copy()
+        others = set(taken)
+        best, best_cost = -1, self._miss_cost
+        for j, value in enumerate(row):
+            if value < best_cost and j not in others:
+                best, best_cost = j, value
+        if best >= 0:
+            alternative.update(points[best], variance)
+        else:
+            alternative.missed_s += self._dt
+        return alternative, cost, best_cost
+
+    def _resolve_backups(self, points: list[list[float]], taken: list[int], costs: list[float],
+                         variances: list[float]) -> None:
+        """A track that took a doubtful point last sample kept the state it had without it.
+        When that state explains this sample better (the point was a ghost and the marker is
+        back where it was going), the track returns to it."""
+        backups, self._backups = self._backups, {}
+        for i, (backup, doubtful_cost, alternative_cost) in backups.items():
+            if not self._tracked[i]:
+                continue
+            others = {j for k, j in enumerate(taken) if j >= 0 and k != i}
+            choices = [j for j in range(len(points)) if j not in others]
+            if not choices:
+                continue
+            row, variance = backup.costs([points[j] for j in choices], self._r, self._gate)
+            best = min(range(len(row)), key=row.__getitem__)
+            # Two samples scored together: the doubtful point then this sample's choice,
+            # against the alternative then the backup's best point.
+            if (alternative_cost + row[best] + self.options.backup_margin
+                    < doubtful_cost + costs[i]):
+                self._tracks[i] = backup
+                taken[i] = choices[best]
+                costs[i] = row[best]
+                variances[i] = variance
+
+    # -- seeding and re-acquisition --------------------------------------------------------
+
+    def _seed_from(self, points: np.ndarray) -> bool:
+        """Seed from five points standing as for calibration; False when they do not fit."""
+        if len(points) != len(MARKERS):
+            return False
+        order = np.argsort(points[:, 1])
+        head = order[-1]
+        feet = order[:2]
+        hands = order[2:4]
+        if points[head, 1] - points[feet, 1].max() < 0.8 or points[feet, 1].max() > 0.6:
+            return False
+        left_foot, right_foot = feet[np.argsort(points[feet, 0])]
+        left_hand, right_hand = hands[np.argsort(points[hands, 0])]
+        self._seed_order = np.array([head, left_hand, right_hand, left_foot, right_foot])
+        self.reset(points[self._seed_order])
+        return True
+
+    def _reacquire(self, points: list[list[float]], taken: list[int]) -> None:
+        """Follow unassigned points as candidates while a marker is missing; give confirmed
+        ones to lost markers, or to markers coasting now when within reach of where they were
+        last seen."""
+        o = self.options
+        targets = [i for i in range(len(MARKERS)) if not self._tracked[i] or taken[i] < 0]
+        if not targets:
+            self._candidates = []
+            return
+        dt = self._dt
+        free = set(range(len(points))) - set(taken)
+        kept: list[_Candidate] = []
+        unclaimed = set(free)
+        for candidate in sorted(self._candidates, key=lambda c: -c.hits):
+            # A candidate may miss a sample (a marker coming back can be hidden again); each
+            # point also starts a candidate of its own, so a ghost that took a marker's point
+            # does not hide the marker.
+            since = candidate.since_s + dt
+            x, y, z = candidate.predicted(since)
+            j = min(free, key=lambda j: (points[j][0] - x) ** 2 + (points[j][1] - y) ** 2
+                    + (points[j][2] - z) ** 2) if free else -1
+            limit = o.candidate_gate_m * since * self.rate_hz if candidate.hits < 2 else max(
+                0.05, 0.5 * math.hypot(*candidate.velocity) * since)
+            if j >= 0 and math.dist(points[j], (x, y, z)) < limit:
+                free.discard(j)
+                velocity = [(a - b) / since for a, b in zip(points[j], candidate.position)]
+                if math.hypot(*velocity) <= o.max_speed_m_s:
+                    kept.append(_Candidate(points[j], velocity, candidate.hits + 1, j))
+            elif candidate.since_s == 0.0 and candidate.hits > 1:
+                kept.append(_Candidate(candidate.position, candidate.velocity, candidate.hits,
+                                       -1, since))
+        kept.extend(_Candidate(points[j], [0.0] * 3, 1, j) for j in sorted(unclaimed))
+        self._candidates = kept
+        best: dict[int, _Candidate] = {}  # the longest-followed candidate on each point
+        for c in kept:
+            if c.hits >= o.confirm_frames and c.index >= 0 and (
+                    c.index not in best or c.hits > best[c.index].hits):
+                best[c.index] = c
+        confirmed = list(best.values())
+        if not confirmed:
+            return
+        positions = np.array([track.position for track in self._tracks])
+        seen = np.array([t >= 0 for t in taken]) & np.array(self._tracked)
+        lateral = _lateral_from(positions, seen)
+        if lateral is not None and float(np.dot(lateral, self._lateral)) > 0:
+            self._lateral = lateral
+        cost = np.full((len(targets), len(confirmed)), _NO_POINT)
+        for a, marker in enumerate(targets):
+            # from where it was last seen, as far as it can have gone since
+            reach = (math.inf if not self._tracked[marker]
+                     else o.max_speed_m_s * self._tracks[marker].missed_s + 0.1)
+            for b, candidate in enumerate(confirmed):
+                distance = math.dist(candidate.position, self._last_seen[marker])
+                if distance < reach and self._fits(marker, np.array(candidate.position),
+                                                   positions):
+                    cost[a, b] = distance
+        rows, columns = linear_sum_assignment(cost)
+        for a, b in zip(rows, columns):
+            if cost[a, b] >= _NO_POINT:
+                continue
+            marker, candidate = targets[a], confirmed[b]
+            speed2 = sum(v * v for v in candidate.velocity)
+            self._tracks[marker] = _Track(
+                list(candidate.position), list(candidate.velocity), self._r, 0.0,
+                2 * self._r / dt ** 2, min(max(speed2 / dt, o.min_process_noise),
+                                           o.max_process_noise))
+            self._last_seen[marker] = list(candidate.position)
+            self._tracked[marker] = True
+            self._backups.pop(marker, None)
+            taken[marker] = candidate.index
+            self._candidates = [c for c in self._candidates if c.index != candidate.index]
+
+    def _fits(self, marker: int, point: np.ndarray, position: np.ndarray) -> bool:
+        """Body priors for a re-acquired marker, against the markers still tracked."""
+        tracked = self._tracked
+        height = point[1]
+        lateral = self._lateral
+        if marker == HEAD:
+            feet = [m for m in (LEFT_FOOT, RIGHT_FOOT) if tracked[m]]
+            if any(height < position[m, 1] + 0.8 for m in feet):
+                return False
+            return not feet or all(_horizontal(point - position[m]) < 0.8 for m in feet)
+        if marker in (LEFT_FOOT, RIGHT_FOOT):
+            if height > 0.6:
+                return False
+            if tracked[HEAD] and (position[HEAD, 1] - height < 0.8
+                                  or _horizontal(position[HEAD] - point) > 1.0):
+                return False
+            twin = RIGHT_FOOT if marker == LEFT_FOOT else LEFT_FOOT
+            if tracked[twin]:
+                side = float(np.dot(point - position[twin], lateral))
+                return side < 0.05 if marker == LEFT_FOOT else side > -0.05
+            return True
+        if tracked[HEAD] and float(np.linalg.norm(point - position[HEAD])) > 1.3:
+            return False
+        twin = RIGHT_HAND if marker == LEFT_HAND else LEFT_HAND
+        if tracked[HEAD] and not tracked[twin]:
+            side = float(np.dot(point - position[HEAD], lateral))
+            return side < 0.1 if marker == LEFT_HAND else side > -0.1
+        return True
+
+
+def _lateral_from(positions: np.ndarray, known: np.ndarray) -> np.ndarray | None:
+    """The body's right, horizontal: from the left to the right hand and foot."""
+    axis = np.zeros(3)
+    for left, right in ((LEFT_HAND, RIGHT_HAND), (LEFT_FOOT, RIGHT_FOOT)):
+        if known[left] and known[right]:
+            axis += positions[right] - positions[left]
+    axis[1] = 0.0
+    norm = float(np.linalg.norm(axis))
+    return axis / norm if norm > 0.1 else None
+
+
+@dataclass
+class _Candidate:
+    """An unassigned point followed over samples: maybe a marker coming back, maybe a ghost."""
+
+    position: list[float]
+    velocity: list[float]
+    hits: int
+    index: int  # the point's index in the current cloud, -1 when it missed this sample
+    since_s: float = 0.0  # time from its last point to this sample
+
+    def predicted(self, dt: float) -> tuple[float, float, float]:
+        return tuple(p + v * dt for p, v in zip(self.position, self.velocity))  # type: ignore
+
+
+def _horizontal(vector: np.ndarray) -> float:
+    return math.hypot(float(vector[0]), float(vector[2]))
+
+
+class LabeledSource:
+    """A :class:`~clonemotion.tracking.source.MarkerSource` over a source of point clouds.
+
+    Status events pass through unchanged; samples that already are :class:`MarkerFrame`
+    objects (a source that knows its markers) pass through too.
+    """
+
+    def __init__(self, source, labeler: Labeler) -> None:
+        self.source = source
+        self.labeler = labeler
+        self.name = f"{getattr(source, 'name', 'source')} (labelled)"
+
+    def open(self) -> None:
+        self.source.open()
+
+    def poll(self) -> list[MarkerFrame | StatusEvent]:
+        return list(self._labelled(self.source.poll()))
+
+    def _labelled(self, items) -> Iterator[MarkerFrame | StatusEvent]:
+        for item in items:
+            if isinstance(item, PointCloud):
+                yield self.labeler.label(item)
+            else:
+                yield item
+
+    def close(self) -> None:
+        self.source.close()
+
+    @property
+    def finished(self) -> bool:
+        return bool(getattr(self.source, "finished", False))
+
+
+def labeling_accuracy(assignments: np.ndarray, truth: list[np.ndarray] | tuple[np.ndarray, ...]
+                      ) -> tuple[float, int, int]:
+    """Score labelled samples against the truth of :func:`clonemotion.tracking.synthetic.scramble`.
+
+    ``assignments`` ``(F, 5)`` holds the point index each marker got (-1 for none). Counted
+    over every (sample, visible true marker): right when the marker got exactly its own point;
+    a wrong point or no point is wrong. A point given to a marker the tracker did not see (a
+    ghost, or another marker's point) is wrong too and is added to the count. Returns
+    ``(accuracy, right, counted)``.
+    """
+    right = counted = 0
+    for k, labels in enumerate(truth):
+        got = assignments[k]
+        for marker in range(len(MARKERS)):
+            present = np.flatnonzero(labels == marker)
+            if len(present):
+                counted += 1
+                right += int(got[marker] == present[0])
+            elif got[marker] >= 0:
+                counted += 1
+    return (right / counted if counted else 1.0), right, counted
+

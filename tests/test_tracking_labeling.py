@@ -1,0 +1,223 @@
+"""Labeling unlabelled points as the five markers (clonemotion.tracking.labeling): assignment on
+predictions, ghost rejection, live gap filling, re-acquisition with body priors, seeding, and
+the real tennis serve with noise, dropouts and ghosts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.ndimage import gaussian_filter1d
+
+from clonemotion.kinematics.markers import MARKERS
+from clonemotion.tracking import MarkerFrame
+from clonemotion.tracking.labeling import LabeledSource, Labeler, labeling_accuracy
+from clonemotion.tracking.source import PointCloud, SourceStatus, StatusEvent
+from clonemotion.tracking.synthetic import (
+    SyntheticSource,
+    labeling_trial,
+    sample_markers,
+    scramble,
+)
+
+SONG = Path(__file__).resolve().parents[1] / "songs" / "thunder-stomp" / "choreo.toml"
+TENNIS_MAP = ("head=LFHD+RFHD+LBHD+RBHD,left_hand=LFIN,right_hand=RFIN,left_foot=LANK,"
+              "right_foot=RANK")
+RATE_HZ = 60.0
+# 31 s of the bundled Thunder Stomp in which the hands stay 15 cm or more apart: where the
+# choreography claps, the two wrist joints coincide exactly, and no labeler can tell which
+# hand left the clap to which side from points alone.
+CLIP_S = (1185 / 60, 3078 / 60)
+
+
+@pytest.fixture(scope="module")
+def motion():
+    from clonemotion.songs.choreo import load_choreography
+
+    return load_choreography(SONG)
+
+
+@pytest.fixture(scope="module")
+def dance(motion):
+    """Five markers of the clip at 60 Hz: ``(t_s, positions_m)``, time from 0.
+
+    The choreography moves linearly between key postures, so its limbs change speed in no
+    time at each key (a hand from 6 m/s to rest in one sample); a body cannot. Smoothed over
+    50 ms, the limbs move as a person's do (peaks of 6 m/s, as in the real dances).
+    """
+    t_s = np.arange(CLIP_S[0], CLIP_S[1], 1 / RATE_HZ)
+    positions = gaussian_filter1d(sample_markers(motion, t_s), 0.05 * RATE_HZ, axis=0)
+    return t_s - t_s[0], positions
+
+
+def run(labeler, clouds):
+    frames, assignments = [], []
+    for cloud in clouds:
+        frames.append(labeler.label(cloud))
+        assignments.append(labeler.assignment.copy())
+    return frames, np.array(assignments)
+
+
+def test_shuffled_clean_markers_are_all_labelled(dance):
+    t_s, positions = dance
+    scrambled = scramble(t_s, positions, np.ones(positions.shape[:2], bool), seed=1)
+    frames, assignments = run(Labeler(RATE_HZ, seed=positions[0]), scrambled.clouds)
+    assert labeling_accuracy(assignments, scrambled.truth)[0] == 1.0
+    np.testing.assert_allclose(np.stack([f.positions_m for f in frames]), positions, atol=1e-9)
+    assert all(f.visible.all() and not f.estimated.any() for f in frames)
+    assert [f.sequence for f in frames[:3]] == [0, 1, 2] and frames[5].t_s == t_s[5]
+
+
+def test_noise_dropouts_and_ghosts_on_the_dance_are_labelled(dance):
+    t_s, positions = dance
+    trial = labeling_trial(t_s, positions, noise_m=0.003, dropout=0.1, ghosts_per_frame=2,
+                           seed=3)
+    _, assignments = run(Labeler(RATE_HZ, seed=positions[0]), trial.clouds)
+    accuracy, right, counted = labeling_accuracy(assignments, trial.truth)
+    assert accuracy >= 0.999, f"{counted - right} of {counted} wrong"
+
+
+def test_ghosts_far_from_every_marker_are_never_taken(dance):
+    t_s, positions = dance
+    visible = np.ones(positions.shape[:2], bool)
+    scrambled = scramble(t_s[:300], positions[:300], visible[:300])
+    rng = np.random.default_rng(0)
+    clouds = [PointCloud(c.t_s, np.vstack([c.points_m, rng.uniform([3, 0, 3], [4, 2, 4],
+                                                                   (3, 3))]), np.full(8, -1))
+              for c in scrambled.clouds]
+    truth = [np.concatenate([t, [-1, -1, -1]]) for t in scrambled.truth]
+    _, assignments = run(Labeler(RATE_HZ, seed=positions[0]), clouds)
+    assert labeling_accuracy(assignments, truth)[0] == 1.0
+
+
+def hidden(positions, marker, frames):
+    visible = np.ones(positions.shape[:2], bool)
+    visible[frames, marker] = False
+    shown = positions.copy()
+    shown[~visible] = np.nan
+    return shown, visible
+
+
+def test_a_short_occlusion_is_filled_by_prediction_and_marked_estimated(dance):
+    t_s, positions = dance
+    hand = MARKERS.index("right_hand")
+    shown, visible = hidden(positions, hand, slice(100, 104))  # 4 samples: 67 ms
+    frames, _ = run(Labeler(RATE_HZ, seed=positions[0]),
+                    scramble(t_s, shown, visible, seed=2).clouds)
+    for k in range(100, 104):
+        assert frames[k].visible[hand] and frames[k].estimated[hand]
+        assert np.linalg.norm(frames[k].positions_m[hand] - positions[k, hand]) < 0.05
+        assert not frames[k].estimated[[i for i in range(5) if i != hand]].any()
+    assert not frames[104].estimated[hand] and frames[104].visible[hand]
+
+
+def test_a_long_occlusion_is_reported_invisible_then_the_marker_is_found_again(dance):
+    t_s, positions = dance
+    foot = MARKERS.index("left_foot")
+    shown, visible = hidden(positions, foot, slice(200, 260))  # one second behind the body
+    scrambled = scramble(t_s, shown, visible, ghosts_per_frame=1, seed=4)
+    labeler = Labeler(RATE_HZ, seed=positions[0])
+    frames, assignments = run(labeler, scrambled.clouds)
+    predicted_for = int(labeler.options.max_predict_s * RATE_HZ)
+    assert all(frames[k].estimated[foot] for k in range(200, 200 + predicted_for))
+    assert not any(frames[k].visible[foot] for k in range(200 + predicted_for + 1, 260))
+    assert np.isnan(frames[230].positions_m[foot]).all()
+    # back within the persistence it needs
+    back = 260 + labeler.options.confirm_frames
+    assert all(frames[k].visible[foot] and not frames[k].estimated[foot]
+               for k in range(back, back + 20))
+    assert labeling_accuracy(assignments[back:], scrambled.truth[back:])[0] == 1.0
+
+
+def test_a_lost_foot_is_not_taken_from_a_ghost_that_stays_at_hand_height(dance):
+    t_s, positions = dance
+    foot = MARKERS.index("right_foot")
+    shown, visible = hidden(positions, foot, slice(200, 400))
+    scrambled = scramble(t_s[:400], shown[:400], visible[:400], seed=5)
+    reflection = positions[300, 0] + [0.3, -0.5, 0.0]  # a still reflection at chest height
+    clouds = [PointCloud(c.t_s, np.vstack([c.points_m, reflection]), np.full(5, -1))
+              for c in scrambled.clouds]
+    labeler = Labeler(RATE_HZ, seed=positions[0])
+    frames, _ = run(labeler, clouds)
+    assert not any(frames[k].visible[foot] for k in range(220, 400))
+
+
+def test_without_a_seed_the_first_standing_sample_seeds_the_labels(motion):
+    t_s = np.arange(0, 4.0, 1 / RATE_HZ)  # the song opens standing, arms down, facing -Z
+    positions = sample_markers(motion, t_s)
+    clean = scramble(t_s, positions, np.ones(positions.shape[:2], bool), seed=6)
+    noisy = scramble(t_s[:5], positions[:5], np.ones((5, 5), bool), ghosts_per_frame=2, seed=7)
+    clouds = list(noisy.clouds) + list(clean.clouds[5:])
+    labeler = Labeler(RATE_HZ)
+    frames, assignments = run(labeler, clouds)
+    assert not any(f.visible.any() for f in frames[:5])  # seven points: not a standing pose
+    assert labeler.seeded
+    assert labeling_accuracy(assignments[5:], clean.truth[5:])[0] == 1.0
+    upside_down = Labeler(RATE_HZ)
+    upside_down.label(PointCloud(0.0, positions[0] * [1, -1, 1] + [0, 2, 0], np.full(5, -1)))
+    assert not upside_down.seeded  # the head lowest: not a pose to seed from
+
+
+def test_labeled_source_labels_clouds_and_passes_events_through(motion):
+    class Clouds:
+        name = "blobs"
+
+        def __init__(self):
+            self.inner = SyntheticSource(motion.frames(0, 120), rate_hz=RATE_HZ, paced=False,
+                                         point_clouds=True, ghosts_per_frame=1)
+
+        def open(self):
+            self.inner.open()
+
+        def poll(self):
+            return [StatusEvent(0.0, SourceStatus.CONNECTED, "hello"), *self.inner.poll()]
+
+        def close(self):
+            self.inner.close()
+
+    source = Clouds()
+    labelled = LabeledSource(source, Labeler(RATE_HZ, seed=source.inner.positions_m[0]))
+    labelled.open()
+    items = labelled.poll()
+    assert isinstance(items[0], StatusEvent)
+    frames = [item for item in items[1:] if isinstance(item, MarkerFrame)]
+    assert len(frames) == len(source.inner.t_s)
+    np.testing.assert_allclose(np.stack([f.positions_m for f in frames]),
+                               source.inner.positions_m, atol=1e-9)
+    labelled.close()
+
+
+def test_accuracy_counts_wrong_missed_and_ghost_labels():
+    # truth: each point's marker, -1 for a ghost. Frame 1: the right foot is hidden.
+    truth = [np.array([0, 1, 2, 3, 4]), np.array([1, 0, -1, 2, 3])]
+    perfect = np.array([[0, 1, 2, 3, 4], [1, 0, 3, 4, -1]])
+    assert labeling_accuracy(perfect, truth) == (1.0, 9, 9)
+    ghosted = np.array([[0, 1, 2, 3, 4], [1, 0, 3, 4, 2]])  # the hidden foot took the ghost
+    assert labeling_accuracy(ghosted, truth)[1:] == (9, 10)
+    missed = np.array([[0, 1, -1, 3, 4], [1, 0, 3, 4, -1]])  # a visible hand got nothing
+    assert labeling_accuracy(missed, truth)[1:] == (8, 9)
+    swapped = np.array([[1, 0, 2, 3, 4], [1, 0, 3, 4, -1]])
+    assert labeling_accuracy(swapped, truth)[1:] == (7, 9)
+
+
+def test_the_real_tennis_serve_shuffled_with_noise_dropouts_and_ghosts(corpus):
+    from clonemotion.tracking.c3d import read_marker_c3d
+
+    path = corpus / "c3d" / "kinematics_tennis_serve.c3d"
+    if not path.is_file():
+        pytest.skip(f"{path} is not in this copy of the corpus")
+    take = read_marker_c3d(path, TENNIS_MAP)
+    trial = labeling_trial(take.t_s, take.positions_m, seed=0)  # as the benchmark builds it
+    _, assignments = run(Labeler(take.rate_hz, seed=take.positions_m[0]), trial.clouds)
+    accuracy, right, counted = labeling_accuracy(assignments, trial.truth)
+    assert accuracy >= 0.999, f"{counted - right} of {counted} wrong"
+
+
+def test_perform_and_scramble_make_the_trial_the_benchmark_uses(dance):
+    t_s, positions = dance
+    first = labeling_trial(t_s[:50], positions[:50], seed=9)
+    again = labeling_trial(t_s[:50], positions[:50], seed=9)
+    assert all(np.array_equal(a.points_m, b.points_m) for a, b in zip(first.clouds,
+                                                                       again.clouds))
+    assert sum(len(c.points_m) for c in first.clouds) < 50 * 7  # some markers dropped
