@@ -180,6 +180,20 @@ def test_collect_keeps_frames_passes_status_events_and_stops_on_the_clock():
     assert seen == [event]
 
 
+def test_ctrl_c_ends_the_collection_and_keeps_what_arrived():
+    now = [0.0]
+
+    class Interrupted(ScriptedSource):
+        def poll(self):
+            if not self.batches:
+                raise KeyboardInterrupt
+            return super().poll()
+
+    source = Interrupted([[frame_at(0.0, 0)], [frame_at(0.01, 1)]], now)
+    frames = registry.collect(source, None, clock=lambda: now[0])
+    assert [f.sequence for f in frames] == [0, 1]
+
+
 def test_the_rate_comes_from_the_source_stamps_and_lost_frames_stay_gaps():
     frames = [frame_at(k / 100, k) for k in (0, 1, 2, 5, 6)]
     assert registry.sample_rate_hz(frames) == 100.0
