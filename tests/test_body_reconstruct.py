@@ -68,8 +68,10 @@ def test_a_songs_own_markers_give_its_pose_back(song_id):
     motion, markers = _song(song_id)
     poses = reconstruct(_calibration_of_dancer(motion), motion.times_s, markers)
     error_m = np.linalg.norm(poses.positions_m - motion.positions_m, axis=2)
-    # Measured 0.8, 2.9 and 3.4 cm over all 22 joints (the goal: 4 cm).
-    assert error_m.mean() < 0.04
+    # Measured 1.5, 2.7 and 2.8 cm over all 22 joints, 2.0, 3.9 and 3.9 cm over the pelvis,
+    # shoulders, elbows and knees (the goal: 4 cm).
+    assert error_m.mean() < 0.03
+    assert error_m[:, [J[name] for name in TRUTH_JOINTS]].mean() < 0.04
     assert error_m[:, J["head"]].mean() < 0.01  # the marker joints are on their markers
     # Wrists and ankles sit on their markers, except a hand the estimated shoulder cannot
     # reach: the arm then points at it.
@@ -86,9 +88,9 @@ def test_the_real_tennis_serve_is_reconstructed_within_what_was_measured(corpus)
     poses = reconstruct(calibration, take["t_s"], take["markers"])
     errors = [np.linalg.norm(poses.positions_m[:, J[name]] - take["truth"][name], axis=1).mean()
               for name in TRUTH_JOINTS]
-    # Measured 11.2 cm against skin markers (the goal is 8 cm; a simple analytic
+    # Measured 11.0 cm against skin markers (the goal is 8 cm; a simple analytic
     # solver measured 12.4): this guards what was reached.
-    assert np.mean(errors) < 0.118
+    assert np.mean(errors) < 0.115
     assert max(errors) < 0.17
 
 

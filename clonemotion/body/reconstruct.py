@@ -28,8 +28,10 @@ The stages, per frame:
 5. **Shoulders and hips** at half their widths either side of the chest and pelvis, along the
    heading's right axis (the shoulders turned toward the hands line: the upper body twists).
 6. **Limbs** by analytic two-bone IK (:func:`clonemotion.kinematics.ik.two_bone_ik`) with poles
-   chosen for dance: elbows bend down and back and a little out, knees forward along the
-   heading and a little out. Hands continue the forearm; feet point forward along the heading.
+   chosen for dance and measured on the songs and the tennis serve: elbows bend out to the
+   side and down (the pole is outward and half as much down the trunk; a pole pointing back,
+   the textbook choice, measured worse on both), knees forward along the heading, a little out
+   and up. Hands continue the forearm; feet point forward along the heading.
 
 Output shapes: positions ``(22, 3)`` (``(F, 22, 3)`` for a batch) in :data:`GAME_JOINTS` order;
 confidence ``(22,)`` from 0 to 1; local rotations ``(22, 4)`` xyzw and joint angles ``(K,)``
@@ -84,15 +86,17 @@ SMOOTHING = 0.5
 HANDS_IN_HEADING = 0.5
 FACING_PRIOR = 0.1
 LEG_STRAIGHTNESS = 0.5
-LEAN_FORWARD_M = 0.1
+LEAN_FORWARD_M = 0.05
 MIN_TRUNK_RISE = 0.3
-PELVIS_OVER_SUPPORT = 0.5
+PELVIS_OVER_SUPPORT = 0.3
 MAX_TRUNK_ACROSS = 0.8
 STANDING_LIFT_M = 0.05
+# A foot this far above the other carries half the weight it would on the floor.
+SUPPORT_SOFTNESS_M = 0.15
 SHOULDERS_TO_HANDS = 0.3
 LEG_REACH = 1.0  # of thigh + shin: a standing leg may be straight
 # Poles in the body frame (up, forward, outward).
-ELBOW_POLE = (-1.0, 0.0, 1.0)
+ELBOW_POLE = (-0.5, 0.0, 1.0)
 KNEE_POLE = (0.3, 1.0, 0.5)
 # Confidence of a joint hanging on a marker that is seen, filled in by the tracker's
 # prediction, or held from its last sighting.
@@ -208,8 +212,10 @@ def _solve(setup: _Setup, markers: np.ndarray, right_smoothed: np.ndarray) -> np
     # the trunk leans toward the supporting foot (or forward, when the head is over it).
     heights = ankles[..., 1]
     standing = heights - heights.min(axis=1, keepdims=True) < STANDING_LIFT_M
-    weight = 1.0 / (0.03 + heights - heights.min(axis=1, keepdims=True))
-    support = np.einsum("fs,fsi->fi", weight, ankles) / weight.sum(axis=1)[:, None]
+    weight = 1.0 / (SUPPORT_SOFTNESS_M + heights - heights.min(axis=1, keepdims=True))
+    # Each foot holds up its own hip: the pelvis it supports is half a hip width inward.
+    supported = ankles - (0.5 * body.hip_width_m) * side * right[:, None]
+    support = np.einsum("fs,fsi->fi", weight, supported) / weight.sum(axis=1)[:, None]
     trunk_m = body.spine_m + body.neck_m + body.head_m
     reach_m = LEG_REACH * (body.thigh_m + body.shin_m)
     upright_y = head[:, 1] - trunk_m
@@ -387,10 +393,12 @@ def _solve_one(setup: _Setup, m: list[list[float]], right: tuple[float, float, f
             m[marker][1] - (offsets.foot_up_m + offsets.foot_forward_m * fy + out_m * ry),
             m[marker][2] - (offsets.foot_forward_m * fz + out_m * rz)))
     lowest = min(ankles[0][1], ankles[1][1])
-    weights = [1.0 / (0.03 + a[1] - lowest) for a in ankles]
+    weights = [1.0 / (SUPPORT_SOFTNESS_M + a[1] - lowest) for a in ankles]
     total = weights[0] + weights[1]
-    support = tuple((weights[0] * ankles[0][k] + weights[1] * ankles[1][k]) / total
-                    for k in range(3))
+    half_hips = 0.5 * body.hip_width_m
+    inward = (half_hips * rx, half_hips * ry, half_hips * rz)  # the left hip's way to the pelvis
+    support = tuple((weights[0] * (ankles[0][k] + inward[k])
+                     + weights[1] * (ankles[1][k] - inward[k])) / total for k in range(3))
     trunk_m = body.spine_m + body.neck_m + body.head_m
     reach_m = LEG_REACH * (body.thigh_m + body.shin_m)
     upright_y = head[1] - trunk_m
@@ -410,7 +418,6 @@ def _solve_one(setup: _Setup, m: list[list[float]], right: tuple[float, float, f
     over_m = min(over_m, limit_m)
     over = (ox + head[0], head[1] - math.sqrt(trunk_m ** 2 - over_m ** 2), oz + head[2])
     pelvis = [pelvis[k] + PELVIS_OVER_SUPPORT * (over[k] - pelvis[k]) for k in range(3)]
-    half_hips = 0.5 * body.hip_width_m
     drop = 0.0
     for ankle, sign in zip(ankles, (-1.0, 1.0)):
         if ankle[1] - lowest < STANDING_LIFT_M:
