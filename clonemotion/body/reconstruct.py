@@ -397,8 +397,11 @@ def _solve_one(setup: _Setup, m: list[list[float]], right: tuple[float, float, f
     total = weights[0] + weights[1]
     half_hips = 0.5 * body.hip_width_m
     inward = (half_hips * rx, half_hips * ry, half_hips * rz)  # the left hip's way to the pelvis
-    support = tuple((weights[0] * (ankles[0][k] + inward[k])
-                     + weights[1] * (ankles[1][k] - inward[k])) / total for k in range(3))
+    (a0x, a0y, a0z), (a1x, a1y, a1z) = ankles
+    w0, w1 = weights[0] / total, weights[1] / total
+    support = (w0 * (a0x + inward[0]) + w1 * (a1x - inward[0]),
+               w0 * (a0y + inward[1]) + w1 * (a1y - inward[1]),
+               w0 * (a0z + inward[2]) + w1 * (a1z - inward[2]))
     trunk_m = body.spine_m + body.neck_m + body.head_m
     reach_m = LEG_REACH * (body.thigh_m + body.shin_m)
     upright_y = head[1] - trunk_m
@@ -417,7 +420,9 @@ def _solve_one(setup: _Setup, m: list[list[float]], right: tuple[float, float, f
     ox, oz = ox * shrink, oz * shrink
     over_m = min(over_m, limit_m)
     over = (ox + head[0], head[1] - math.sqrt(trunk_m ** 2 - over_m ** 2), oz + head[2])
-    pelvis = [pelvis[k] + PELVIS_OVER_SUPPORT * (over[k] - pelvis[k]) for k in range(3)]
+    b = PELVIS_OVER_SUPPORT
+    pelvis = [pelvis[0] + b * (over[0] - pelvis[0]), pelvis[1] + b * (over[1] - pelvis[1]),
+              pelvis[2] + b * (over[2] - pelvis[2])]
     drop = 0.0
     for ankle, sign in zip(ankles, (-1.0, 1.0)):
         if ankle[1] - lowest < STANDING_LIFT_M:
@@ -654,8 +659,12 @@ class Reconstructor:
         markers = last.tolist()
         raw = _raw_right_one(self._setup, markers)
         previous = self._right
-        right = raw if previous is None else tuple(
-            SMOOTHING * raw[k] + (1.0 - SMOOTHING) * previous[k] for k in range(3))
+        if previous is None:
+            right = raw
+        else:
+            a, keep = SMOOTHING, 1.0 - SMOOTHING
+            right = (a * raw[0] + keep * previous[0], a * raw[1] + keep * previous[1],
+                     a * raw[2] + keep * previous[2])
         self._right = right
         joints = np.array(_solve_one(self._setup, markers, right)).reshape(-1, 3)
         key = seen.tobytes() + frame.estimated.tobytes()
