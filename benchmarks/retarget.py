@@ -19,11 +19,12 @@ from clonemotion.motion import Motion
 from clonemotion.retarget import detect_contacts, retarget
 from clonemotion.songs.choreo import load_choreography
 
-SONG = Path(__file__).resolve().parents[1] / "songs" / "first-steps" / "choreo.toml"
+SONGS = Path(__file__).resolve().parents[1] / "songs"
 
 
-def three_minutes() -> Motion:
-    dance = load_choreography(SONG)
+def three_minutes(song: str = "first-steps") -> Motion:
+    """A bundled song's dance repeated and cut to 180 s."""
+    dance = load_choreography(SONGS / song / "choreo.toml")
     frames = int(180 * dance.fps)
     times = -(-frames // dance.frame_count)
     return Motion(dance.skeleton, dance.fps,
