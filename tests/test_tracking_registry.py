@@ -58,6 +58,36 @@ def test_natnet_is_built_from_the_settings():
     np.testing.assert_array_equal(source._translation_m, [0, 0, 0.5])
 
 
+def test_replay_plays_the_configured_c3d_through_the_marker_map(corpus, tmp_path):
+    take = corpus / "c3d" / "kinematics_tennis_serve.c3d"
+    if not take.is_file():
+        pytest.skip("the corpus lacks the tennis serve take")
+    config_file = tmp_path / "cabinet.toml"
+    config_file.write_text(
+        f"[tracker]\nsource = 'replay'\nreplay_file = '{take}'\nmarker_map = {{ "
+        "head = 'LFHD+RFHD+LBHD+RBHD', left_hand = 'LFIN', right_hand = 'RFIN', "
+        "left_foot = 'LANK', right_foot = 'RANK' }\n")
+    from clonemotion.config import load_config
+
+    now = [0.0]
+    source = registry.open_source(load_config(config_file), clock=lambda: now[0])
+    now[0] = 0.5  # the take is 50 Hz: 26 samples are due
+    frames = [i for i in source.poll() if isinstance(i, MarkerFrame)]
+    source.close()
+    assert len(frames) == 26 and all(f.visible.all() for f in frames)
+    head, feet = frames[0].positions_m[0], frames[0].positions_m[3:]
+    assert head[1] > feet[:, 1].max() + 1.0  # Y up: the head well above the ankles
+
+
+def test_a_replay_map_that_does_not_fit_the_file_fails_at_open(corpus, tmp_path):
+    take = corpus / "c3d" / "kinematics_tennis_serve.c3d"
+    if not take.is_file():
+        pytest.skip("the corpus lacks the tennis serve take")
+    config = settings(f"[tracker]\nsource = 'replay'\nreplay_file = '{take}'\n")
+    with pytest.raises(TrackerError, match="cannot replay"):
+        registry.open_source(config)  # the file has no labels called head, left_hand, ...
+
+
 @pytest.mark.parametrize("text, name, phrase", [
     ("", "camera", "camera source is not available"),
     ("", "synthetic", "--song"),

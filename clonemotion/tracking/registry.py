@@ -107,7 +107,7 @@ def _replay(config, clock: Callable[[], float]):
         raise TrackerError("the replay source is not available in this installation") from None
     path = config.path("tracker.replay_file")
     marker_map = config["tracker.marker_map"] or None
-    return ReplaySource(path, marker_map=marker_map, clock=clock)
+    return ReplaySource(path, paced=True, marker_map=marker_map, clock=clock)
 
 
 def collect(source, duration_s: float | None, *, clock: Callable[[], float] = time.monotonic,
