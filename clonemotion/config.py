@@ -100,6 +100,15 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("tracker", "replay_file", str, "",
             "C3D recording the replay source plays; a relative path is taken from the folder "
             "of this settings file."),
+    Setting("labeling", "noise_mm", float, 3.0,
+            "Measurement noise of the tracker's points, in mm (standard deviation per axis), "
+            "for the labeling of unlabelled points.", _between(0.1, 50.0)),
+    Setting("labeling", "max_predict_s", float, 0.1,
+            "Longest occlusion, in seconds, the labeling fills by prediction (the marker is "
+            "shown as estimated); longer, the marker is reported unseen.", _between(0.0, 1.0)),
+    Setting("labeling", "confirm_frames", int, 3,
+            "Samples a new point must persist before the labeling gives it to a lost marker "
+            "(ghost points come and go).", _between(1, 30)),
 )
 
 

@@ -39,10 +39,12 @@ def test_a_marker_map_is_parsed_into_labels_per_marker():
     assert list(parsed) == list(MARKERS)
     assert parsed["head"] == ("LFHD", "RFHD", "LBHD", "RBHD") and parsed["left_foot"] == ("LANK",)
     assert parse_marker_map({**parsed, "head": "C7"})["head"] == ("C7",)
+    partial = parse_marker_map({"head": "LFHD+RFHD"})  # as tracker.marker_map may give it
+    assert partial["head"] == ("LFHD", "RFHD") and partial["right_foot"] == ("right_foot",)
 
 
 @pytest.mark.parametrize(("text", "words"), [
-    ("head=LFHD,left_hand=LFIN", "right_hand, left_foot, right_foot not given"),
+    ("", "names no marker"),
     ("head=LFHD,nose=X", "unknown marker 'nose'"),
     ("head LFHD", "is not marker=LABEL"),
     ("head=LFHD+,left_hand=A,right_hand=B,left_foot=C,right_foot=D", "empty label"),

@@ -10,9 +10,15 @@ import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter1d
 
+from clonemotion.config import parse_config
 from clonemotion.kinematics.markers import MARKERS
 from clonemotion.tracking import MarkerFrame
-from clonemotion.tracking.labeling import LabeledSource, Labeler, labeling_accuracy
+from clonemotion.tracking.labeling import (
+    LabeledSource,
+    Labeler,
+    LabelingOptions,
+    labeling_accuracy,
+)
 from clonemotion.tracking.source import PointCloud, SourceStatus, StatusEvent
 from clonemotion.tracking.synthetic import (
     SyntheticSource,
@@ -221,3 +227,16 @@ def test_perform_and_scramble_make_the_trial_the_benchmark_uses(dance):
     assert all(np.array_equal(a.points_m, b.points_m) for a, b in zip(first.clouds,
                                                                        again.clouds))
     assert sum(len(c.points_m) for c in first.clouds) < 50 * 7  # some markers dropped
+
+
+def test_the_labeling_settings_reach_the_options(dance):
+    config = parse_config("[labeling]\nnoise_mm = 1.5\nmax_predict_s = 0.05\n"
+                          "confirm_frames = 5\n")
+    options = LabelingOptions.from_config(config)
+    assert (options.noise_m, options.max_predict_s, options.confirm_frames) == (0.0015, 0.05, 5)
+    t_s, positions = dance
+    hand = MARKERS.index("left_hand")
+    shown, visible = hidden(positions, hand, slice(100, 110))
+    frames, _ = run(Labeler(RATE_HZ, seed=positions[0], options=options),
+                    scramble(t_s, shown, visible, seed=2).clouds)
+    assert frames[102].estimated[hand] and not frames[104].visible[hand]  # 50 ms, not 100

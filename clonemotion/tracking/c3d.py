@@ -6,7 +6,8 @@ seen. :func:`read_marker_c3d` makes a :class:`MarkerRecording` of the five game 
 (``MARKERS`` order) in the game world frame, Y up:
 
 - A marker is one label of the file or the mean of several (``head=LFHD+RFHD+LBHD+RBHD``); a
-  mean marker is visible only in the frames where all its labels are.
+  mean marker is visible only in the frames where all its labels are. A marker the map does
+  not name is the file's label of its own name (``left_hand``).
 - A label ``LFHD`` also finds ``Derrick:LFHD`` (Motive and Nexus put the subject in front) when
   only one subject has it.
 - The up axis is given (``up="y"`` or ``"z"``) or detected: the axis along which the head stands
@@ -122,7 +123,8 @@ def parse_marker_map(text: MarkerMap, source: str | Path | None = None
                      ) -> dict[str, tuple[str, ...]]:
     """``head=LFHD+RFHD+LBHD+RBHD,left_hand=LFIN,...`` (or a mapping) as marker → labels.
 
-    Every one of the five markers must be named once; ``+`` means the mean of the labels.
+    ``+`` means the mean of the labels; a marker left out keeps its own name as its label
+    (``head`` is the file's label ``head``).
     """
     def fail(problem: str, hint: str | None = None) -> MarkerFileError:
         return MarkerFileError(source, f"marker map: {problem}", hint=hint)
@@ -150,10 +152,10 @@ def parse_marker_map(text: MarkerMap, source: str | Path | None = None
         if not parts or any(not p for p in parts):
             raise fail(f"{name} has an empty label", "write labels joined by +, e.g. LFHD+RFHD")
         found[name] = tuple(parts)
-    missing = [name for name in MARKERS if name not in found]
-    if missing:
-        raise fail(f"{', '.join(missing)} not given", needed)
-    return {name: found[name] for name in MARKERS}
+    if not found:
+        raise fail("names no marker", needed)
+    # a marker the map leaves out keeps its own name as its label
+    return {name: found.get(name, (name,)) for name in MARKERS}
 
 
 def _find_label(wanted: str, labels: Sequence[str], path: Path) -> int:

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.stats import chi2
+from scipy.special import gammaincinv
 
 from clonemotion.kinematics.markers import MARKERS
 from clonemotion.tracking.frame import MarkerFrame
@@ -74,6 +74,13 @@ class LabelingOptions:
     candidate_gate_m: float = 0.3  # how far a candidate point may move between samples
     max_speed_m_s: float = 15.0  # fastest a marker moves (a racket hand: 13.5 m/s)
     seed_speed_m_s: float = 3.0  # how fast a marker may be moving when the labels are seeded
+
+    @classmethod
+    def from_config(cls, config) -> LabelingOptions:
+        """The options the ``[labeling]`` settings give (:mod:`clonemotion.config`)."""
+        return cls(noise_m=config["labeling.noise_mm"] / 1000.0,
+                   max_predict_s=config["labeling.max_predict_s"],
+                   confirm_frames=config["labeling.confirm_frames"])
 
 
 class _Track:
@@ -149,7 +156,7 @@ class Labeler:
         self.rate_hz = float(rate_hz)
         self.options = options or LabelingOptions()
         o = self.options
-        self._gate = float(chi2.ppf(o.gate_probability, 3))
+        self._gate = 2.0 * float(gammaincinv(1.5, o.gate_probability))  # chi-square, 3 dof
         self._r = o.noise_m ** 2
         # -2 log of the density at which a point is as likely a ghost as this marker
         clutter = o.ghost_density_per_m3 * (1 - o.detection_probability) / o.detection_probability

@@ -24,9 +24,10 @@ from clonemotion.tracking.source import StatusEvent
 class ReplaySource:
     """A :class:`~clonemotion.tracking.source.MarkerSource` over a :class:`MarkerRecording` or
     a C3D file (read at :meth:`open` with ``marker_map`` and ``up``, see
-    :func:`~clonemotion.tracking.c3d.read_marker_c3d`)."""
+    :func:`~clonemotion.tracking.c3d.read_marker_c3d`). ``paced`` (the default) stands in for
+    a live tracker; not paced is for headless replay."""
 
-    def __init__(self, recording_or_path: MarkerRecording | str | Path, *, paced: bool,
+    def __init__(self, recording_or_path: MarkerRecording | str | Path, *, paced: bool = True,
                  clock: Callable[[], float] = time.monotonic, chunk: int | None = None,
                  marker_map: MarkerMap | None = None, up: str | None = None,
                  name: str | None = None) -> None:
