@@ -6,10 +6,15 @@ low-passed first (``CUTOFF_HZ``): tracker noise must not make extremes.
 
 **Horizontal shift** (5.2.1): the extremes of each coordinate curve (maxima and minima that stand
 out by ``MIN_PROMINENCE``) of the reference are matched to the player's extremes of the same
-coordinate and the same concavity within ``match_window_s``, the closest one winning (Fig. 9c)
-and none at all being no action (Fig. 9b). The matches of a limb's three coordinates are merged
-and kept in time order (the longest increasing run of player times), and the player's curve is
-time-warped piecewise linearly so that each matched extreme lands on the reference's (Fig. 10).
+coordinate and the same concavity within ``match_window_s``, none at all being no action
+(Fig. 9b). Where several could match (Fig. 9c) the paper takes the closest; we take the one
+whose neighbourhood fits the reference's best (the closest on a tie), because in a dance that
+repeats every beat the closest extreme of a player half a beat late is the wrong beat's. Each
+match's time is refined by that local fit too (an extreme on a held pose could be anywhere on
+it). A match whose shift disagrees with its neighbours' is dropped, and the rest of a limb's
+three coordinates are kept in time order (the longest increasing run of player times); the
+player's curve is then time-warped piecewise linearly so that each matched extreme lands on the
+reference's (Fig. 10).
 
 **Vertical shift** (5.2.2): on the aligned curve, the local maxima of the absolute difference to
 the reference above ``MIN_DIFFERENCE`` are moved onto the reference, and the frames around them
@@ -27,6 +32,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import median_filter
 from scipy.optimize import linear_sum_assignment
 from scipy.signal import butter, find_peaks, sosfiltfilt
 
@@ -38,6 +44,8 @@ MIN_DIFFERENCE = 0.025
 VERTICAL_SPACING_S = 0.25
 REFINE_HALF_S = 0.4
 REFINE_SEARCH_S = 0.15
+OUTLIER_RUN = 9
+OUTLIER_S = 0.12
 
 
 @dataclass(frozen=True)
@@ -142,6 +150,17 @@ def _increasing(pairs: np.ndarray) -> np.ndarray:
         chain.append(index)
         index = previous[index]
     return pairs[chain[::-1]]
+
+
+def _consistent(matches_s: np.ndarray) -> np.ndarray:
+    """The matches whose shift agrees with their neighbours' (the median of ``OUTLIER_RUN``
+    matches around each, in time order, within ``OUTLIER_S``). A player's lag drifts; it does
+    not jump for one extreme and back: such a match paired two different moves."""
+    if len(matches_s) < 3:
+        return matches_s
+    shifts = matches_s[:, 1] - matches_s[:, 0]
+    typical = median_filter(shifts, size=OUTLIER_RUN, mode="nearest")
+    return matches_s[np.abs(shifts - typical) <= OUTLIER_S]
 
 
 def warp_times(t_s: np.ndarray, matches_s: np.ndarray) -> np.ndarray:
@@ -261,7 +280,7 @@ def fit_limb(t_s: np.ndarray, reference: np.ndarray, player: np.ndarray, seen: n
         offset += len(rows)
         matched = _assign(ref_frames, player_frames, rows, columns, refined[part], costs[part])
         matches += [(t_s[0] + r / fps, t_s[0] + p / fps) for r, p in matched]
-    matches_s = np.array(sorted(matches)).reshape(-1, 2)
+    matches_s = _consistent(np.array(sorted(matches)).reshape(-1, 2))
     warped_t = warp_times(t_s, _increasing(matches_s))
     aligned = np.stack([np.interp(warped_t, t_s, player[:, axis]) for axis in range(3)], axis=1)
     aligned_seen = np.interp(warped_t, t_s, seen.astype(float)) > 0.999
