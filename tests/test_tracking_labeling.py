@@ -149,19 +149,23 @@ def test_a_lost_foot_is_not_taken_from_a_ghost_that_stays_at_hand_height(dance):
     assert not any(frames[k].visible[foot] for k in range(220, 400))
 
 
-def test_without_a_seed_the_first_standing_sample_seeds_the_labels(motion):
+def test_without_a_seed_the_body_standing_still_seeds_the_labels(motion):
     t_s = np.arange(0, 4.0, 1 / RATE_HZ)  # the song opens standing, arms down, facing -Z
     positions = sample_markers(motion, t_s)
-    clean = scramble(t_s, positions, np.ones(positions.shape[:2], bool), seed=6)
-    noisy = scramble(t_s[:5], positions[:5], np.ones((5, 5), bool), ghosts_per_frame=2, seed=7)
-    clouds = list(noisy.clouds) + list(clean.clouds[5:])
+    visible = np.ones(positions.shape[:2], bool)
+    lying = scramble(t_s[:4], positions[:4] * [1, 0, 1] + [0, 0.1, 0], visible[:4], seed=5)
+    standing = scramble(t_s[4:], positions[4:], visible[4:], ghosts_per_frame=2, seed=6)
     labeler = Labeler(RATE_HZ)
-    frames, assignments = run(labeler, clouds)
-    assert not any(f.visible.any() for f in frames[:5])  # seven points: not a standing pose
-    assert labeler.seeded
-    assert labeling_accuracy(assignments[5:], clean.truth[5:])[0] == 1.0
+    frames, assignments = run(labeler, list(lying.clouds) + list(standing.clouds))
+    assert not any(f.visible.any() for f in frames[:4])  # lying down: no standing pose
+    confirmed = 4 + labeler.options.confirm_frames - 1
+    assert not any(f.visible.any() for f in frames[:confirmed])  # held for a few samples
+    assert frames[confirmed].visible.all() and labeler.seeded
+    assert labeling_accuracy(assignments[confirmed:], standing.truth[confirmed - 4:])[0] == 1.0
     upside_down = Labeler(RATE_HZ)
-    upside_down.label(PointCloud(0.0, positions[0] * [1, -1, 1] + [0, 2, 0], np.full(5, -1)))
+    for k in range(5):
+        upside_down.label(PointCloud(k / RATE_HZ, positions[0] * [1, -1, 1] + [0, 2, 0],
+                                     np.full(5, -1)))
     assert not upside_down.seeded  # the head lowest: not a pose to seed from
 
 

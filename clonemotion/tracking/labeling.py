@@ -13,25 +13,33 @@ and alike, so each track carries one 2 × 2 covariance of position and velocity)
    probability), so ghosts far out in a gate and a marker hidden behind the body stay apart.
 3. **Update** the tracks that took a point; tracks that did not coast on their prediction.
    A point taken after a miss, or far out in the gate, is doubtful: the track keeps, for one
-   sample, the state it would have without it, and returns to that state when the next sample
-   says the point was a ghost (the two samples scored together: a small multi-hypothesis step).
+   sample, the state it would have had with the next best point (or none), and returns to it
+   when the next sample says the point was a ghost (both samples scored together: a small
+   multi-hypothesis step).
    A marker coasting for at most ``max_predict_s`` is reported at its predicted position with
    ``estimated`` set (live gap filling); beyond that it is *lost*: reported invisible, and it
    no longer gates points.
-4. **Re-acquire** lost markers from *candidates*: unassigned points that persisted for
-   ``confirm_frames`` samples, each close to the last (ghosts come and go, markers stay). A
-   candidate must fit the body: the head well above the feet and over them, the feet near the
-   floor and under the head, the hands within reach of the head, and left and right on their
-   side of the body's lateral axis (kept from the seed pose and the tracked markers).
+4. **Re-acquire** lost markers, and markers coasting now, from *candidates*: unassigned points
+   that persisted for ``confirm_frames`` samples, each close to the last (ghosts come and go,
+   markers stay); a coasting marker only from a candidate within reach of where it was last
+   seen. A candidate must fit the body: the head well above the feet and over them, the feet
+   near the floor and under the head, the hands within reach of the head, and left and right
+   on their side of the body's lateral axis (kept from the seed pose and the tracked markers).
+
+Limits: two markers that meet (the wrists in a clap) are one point for a moment; which leaves
+to which side is then a guess from their velocities, and a wrong guess swaps them until one is
+lost. A ghost inside a hidden marker's gate is taken when it is likelier the marker than a
+ghost (``ghost_density_per_m3``, ``detection_probability``); that is most of the errors left.
 
 Seeding: the calibration pose ``(5, 3)`` (metres, world frame, ``MARKERS`` order), or, without
-one, the first sample of exactly five points that fits the body standing as for calibration
-(head highest, the feet the two lowest, left at -X: the player faces -Z).
+one, the body standing as for calibration (the feet the two lowest points, the head the highest
+over them, a hand each side below it, left at -X: the player faces -Z), held still for
+``confirm_frames`` samples so that ghost points among them cannot make the seed.
 
-Shapes: a cloud's points ``(n, 3)``; track positions and velocities ``(5, 3)``; covariances
-``(5, 3)`` as ``(var p, cov p v, var v)`` per axis; an assignment ``(5,)`` of point indices,
--1 for none. The live path handles one sample at a time, so it is written for few numpy calls
-per sample rather than for arrays over frames.
+Shapes: a cloud's points ``(n, 3)``; an assignment ``(5,)`` of point indices, -1 for none. A
+track holds its position and velocity (3 floats each) and one covariance per axis
+``(var p, cov p v, var v)``. The live path handles one sample of five tracks at a time, so the
+tracks are plain floats: numpy's cost per call would outweigh the arithmetic.
 """
 
 from __future__ import annotations
@@ -175,6 +183,7 @@ class Labeler:
         self._dt = 1.0 / self.rate_hz
         self._candidates: list[_Candidate] = []
         self._lateral = np.array([1.0, 0.0, 0.0])  # the player's right, horizontal
+        self._recent: list[np.ndarray] = []  # the last clouds, while waiting for a seed
         self.assignment = np.full(count, -1)
         if seed is not None:
             self.reset(seed)
@@ -338,18 +347,24 @@ class Labeler:
     # -- seeding and re-acquisition --------------------------------------------------------
 
     def _seed_from(self, points: np.ndarray) -> bool:
-        """Seed from five points standing as for calibration; False when they do not fit."""
-        if len(points) != len(MARKERS):
+        """Seed from the body standing as for calibration among the points that held still
+        (within 5 cm) over the last ``confirm_frames`` samples — ghosts come and go, so they
+        cannot make the seed; False until then."""
+        self._recent = [*self._recent, points][-self.options.confirm_frames:]
+        still = np.ones(len(points), dtype=bool)
+        for earlier in self._recent[:-1]:
+            if len(earlier) == 0:
+                return False
+            nearest = np.linalg.norm(points[:, None, :] - earlier[None, :, :], axis=2).min(
+                axis=1) if len(points) else np.zeros(0)
+            still &= nearest < 0.05
+        if len(self._recent) < self.options.confirm_frames:
             return False
-        order = np.argsort(points[:, 1])
-        head = order[-1]
-        feet = order[:2]
-        hands = order[2:4]
-        if points[head, 1] - points[feet, 1].max() < 0.8 or points[feet, 1].max() > 0.6:
+        chosen = np.flatnonzero(still)
+        order = _standing(points[chosen])
+        if order is None:
             return False
-        left_foot, right_foot = feet[np.argsort(points[feet, 0])]
-        left_hand, right_hand = hands[np.argsort(points[hands, 0])]
-        self._seed_order = np.array([head, left_hand, right_hand, left_foot, right_foot])
+        self._seed_order = chosen[order]
         self.reset(points[self._seed_order])
         return True
 
@@ -453,6 +468,35 @@ class Labeler:
             side = float(np.dot(point - position[HEAD], lateral))
             return side < 0.1 if marker == LEFT_HAND else side > -0.1
         return True
+
+
+def _standing(points: np.ndarray) -> np.ndarray | None:
+    """Indices of the five markers in points of a body standing for calibration (facing -Z,
+    so left at -X): the feet the two lowest near the floor, the head the highest point over
+    them, a hand each side of the head below it; None when the points do not show one."""
+    if len(points) < len(MARKERS):
+        return None
+    by_height = np.argsort(points[:, 1])
+    feet = by_height[:2]
+    if points[feet, 1].max() > 0.6:
+        return None
+    middle = points[feet].mean(axis=0)
+    over = [j for j in by_height[2:][::-1]
+            if math.hypot(*(points[j] - middle)[[0, 2]]) < 0.8]
+    if not over or points[over[0], 1] < points[feet, 1].max() + 0.8:
+        return None
+    head = over[0]
+    x = points[head, 0]
+    arms = [j for j in by_height[2:] if j != head
+            and points[feet, 1].max() + 0.3 < points[j, 1] < points[head, 1] + 0.1
+            and math.hypot(*(points[j] - points[head])[[0, 2]]) < 1.0]
+    left = [j for j in arms if points[j, 0] < x - 0.05]
+    right = [j for j in arms if points[j, 0] > x + 0.05]
+    if not left or not right:
+        return None
+    near = lambda j: float(np.linalg.norm(points[j] - points[head]))  # noqa: E731
+    left_foot, right_foot = feet[np.argsort(points[feet, 0])]
+    return np.array([head, min(left, key=near), min(right, key=near), left_foot, right_foot])
 
 
 def _lateral_from(positions: np.ndarray, known: np.ndarray) -> np.ndarray | None:
