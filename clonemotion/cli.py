@@ -170,6 +170,26 @@ def build_parser() -> argparse.ArgumentParser:
                           "songs.folder setting)")
     retarget.set_defaults(handler=_retarget)
 
+    evaluate = commands.add_parser(
+        "evaluate", help="score a recorded play of a song: score, grade and advice")
+    evaluate.add_argument("song", help="the song's id (in the songs folder) or its folder")
+    evaluate.add_argument("--markers", type=Path, required=True,
+                          help="the C3D recording of the five markers")
+    evaluate.add_argument("--marker-map", help="which labels make each marker, as for "
+                          "`calibrate body` (default: the file has labels head, left_hand, ...)")
+    evaluate.add_argument("--up", choices=("y", "z"), help="the file's up axis (default: "
+                          "detected)")
+    evaluate.add_argument("--start-s", type=float, default=0.0,
+                          help="the music time of the recording's first frame (default: 0)")
+    player = evaluate.add_mutually_exclusive_group(required=True)
+    player.add_argument("--height", type=float, help="the player's height in metres")
+    player.add_argument("--body", type=Path, help="the player's body file (from `clonemotion "
+                        "calibrate body`: its marker offsets are applied)")
+    evaluate.add_argument("--json", type=Path, help="also write the result to this JSON file")
+    evaluate.add_argument("--folder", type=Path, help="the songs folder (default: the "
+                          "songs.folder setting)")
+    evaluate.set_defaults(handler=_evaluate)
+
     record = commands.add_parser("record", help="record what the tracker delivers as a C3D "
                                  "file of the five markers")
     record.add_argument("--out", type=Path, required=True, help="the C3D file to write")
@@ -506,6 +526,75 @@ def _retarget(args: argparse.Namespace) -> int:
             start_s, end_s = contact.times_s(reference.fps)
             print(f"  not met: {contact.part} on {contact.other} at {start_s:.2f}-{end_s:.2f} s, "
                   f"{miss * 100:.1f} cm off")
+    return 0
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    import json
+    import time
+
+    import numpy as np
+
+    from clonemotion.atomicfile import write_atomic
+    from clonemotion.body.reconstruct import reconstruct
+    from clonemotion.body.bodyfile import read_body_file
+    from clonemotion.errors import EvaluationError
+    from clonemotion.evaluate import EvaluationSettings, build_chart, evaluate_performance
+    from clonemotion.kinematics import Body
+    from clonemotion.kinematics.markers import marker_indices
+    from clonemotion.retarget import retarget
+    from clonemotion.songs import load_song
+    from clonemotion.songs.derived import reference_motion, song_contacts
+    from clonemotion.tracking.c3d import read_marker_c3d
+
+    started = time.perf_counter()
+    if args.json is not None and (args.json.is_dir() or not args.json.parent.is_dir()):
+        raise ConfigError(f"--json {args.json}: name a file in an existing folder")
+    settings = EvaluationSettings.from_config(args.settings)
+    folder = Path(args.song) if Path(args.song).is_dir() else _song_folder(args, args.song)
+    song = load_song(folder, check_media=False)
+    marker_map = args.marker_map
+    if marker_map is not None and Path(marker_map).is_file():
+        marker_map = Path(marker_map).read_text(encoding="utf-8").strip()
+    recording = read_marker_c3d(args.markers, marker_map, args.up)
+    markers_m = recording.positions_m
+    if args.body is not None:
+        calibration = read_body_file(args.body)
+        body = calibration.body
+        # The joints the markers stand for, from where the calibration found them worn.
+        pose = reconstruct(calibration, recording.t_s, markers_m, recording.visible)
+        markers_m = np.where(recording.visible[..., None],
+                             pose.positions_m[:, marker_indices(pose.skeleton)], np.nan)
+    else:
+        body = Body.from_stature(args.height)
+    reference = reference_motion(song)
+    motion = retarget(reference, body, song_contacts(song, reference)).motion
+    chart = build_chart(motion, offset_s=song.offset_s, labels=song.labels)
+    t_s = args.start_s + recording.t_s
+    song_start, song_end = chart.reference.t_s[0], chart.reference.t_s[-1]
+    overlap = min(t_s[-1], song_end) - max(t_s[0], song_start)
+    if overlap < 0.5 * (song_end - song_start):
+        raise EvaluationError(
+            f"{args.markers}: the recording covers {t_s[0]:.1f}-{t_s[-1]:.1f} s of music time "
+            f"but {song.id} dances {song_start:.1f}-{song_end:.1f} s: record the whole song, or "
+            "say with --start-s when in the song the recording starts")
+    result = evaluate_performance(chart, t_s, markers_m, recording.visible, settings=settings)
+    elapsed_s = time.perf_counter() - started
+
+    print(f"{song.title}: score {result.score:.0f} ({result.grade}), moment by moment "
+          f"{result.moment_score:.0f}")
+    for limb in result.limbs:
+        print(f"  {limb.marker.replace('_', ' ')}: {limb.score:.0f} (timing {limb.timing:.0f}, "
+              f"posture {limb.posture:.0f}, {limb.mean_shift_s * 1000:.0f} ms off on average)")
+    for item in result.advice:
+        print(f"  advice: {item.text}")
+    if not result.advice:
+        print("  advice: none — well danced")
+    if args.json is not None:
+        document = {"song": song.id, **result.summary(), "frames": recording.frame_count,
+                    "duration_s": round(float(recording.t_s[-1] - recording.t_s[0]), 3),
+                    "elapsed_s": round(elapsed_s, 3)}
+        write_atomic(args.json, json.dumps(document, indent=1) + "\n")
     return 0
 
 

@@ -109,6 +109,26 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("labeling", "confirm_frames", int, 3,
             "Samples a new point must persist before the labeling gives it to a lost marker "
             "(ghost points come and go).", _between(1, 30)),
+    Setting("evaluation", "judge_window_s", float, 0.2,
+            "Seconds either side of a key posture in which the closest moment counts: one "
+            "visual reaction time (0.18-0.2 s).", _between(0.05, 0.5)),
+    Setting("evaluation", "match_window_s", float, 0.6,
+            "Seconds within which the curve fitting pairs a turning point of the player with "
+            "the dance's.", _between(0.1, 2.0)),
+    Setting("evaluation", "reaction_s", float, 0.2,
+            "A timing error beyond this many seconds is worth timing advice.",
+            _between(0.05, 1.0)),
+    Setting("evaluation", "timing_scale_s", float, 1.0,
+            "Mean timing error, in seconds per turning point, that halves the timing award.",
+            _between(0.05, 10.0)),
+    Setting("evaluation", "posture_scale", float, 0.06,
+            "Posture error, in statures per second of dance, that halves the posture award.",
+            _between(0.001, 1.0)),
+    Setting("evaluation", "timing_weight", float, 0.3,
+            "Share of the timing award in the final score; the posture award has the rest.",
+            _between(0.0, 1.0)),
+    Setting("evaluation", "max_advice", int, 3,
+            "Most pieces of advice shown after a song.", _between(0, 10)),
 )
 
 

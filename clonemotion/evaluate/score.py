@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -67,6 +67,11 @@ class EvaluationSettings:
     posture_scale: float = 0.06
     timing_weight: float = 0.3
     max_advice: int = 3
+
+    @classmethod
+    def from_config(cls, config) -> EvaluationSettings:
+        """The settings of ``config.toml``'s ``[evaluation]`` (:mod:`clonemotion.config`)."""
+        return cls(**{item.name: config[f"evaluation.{item.name}"] for item in fields(cls)})
 
     def __post_init__(self) -> None:
         positive = ("judge_window_s", "match_window_s", "reaction_s", "timing_scale_s",
@@ -139,6 +144,25 @@ class Result:
     flashes: tuple[Flash, ...]
     advice: tuple[Advice, ...]
     curves: Curves
+
+    def summary(self) -> dict:
+        """Everything but the curves, as plain numbers and strings (for JSON and records)."""
+        return {
+            "score": round(self.score, 3),
+            "moment_score": round(self.moment_score, 3),
+            "grade": self.grade,
+            "limbs": [{"limb": limb.marker, "score": round(limb.score, 3),
+                       "timing": round(limb.timing, 3), "posture": round(limb.posture, 3),
+                       "mean_shift_s": round(limb.mean_shift_s, 4), "weight": round(limb.weight, 4)}
+                      for limb in self.limbs],
+            "flashes": [{"time_s": round(flash.t_s, 4), "joint": flash.joint,
+                         "tier": flash.tier.title.lower(), "text": flash.text}
+                        for flash in self.flashes],
+            "advice": [{"kind": item.kind, "limb": item.limb, "time_s": round(item.time_s, 3),
+                        "direction": item.direction, "magnitude": round(item.magnitude, 4),
+                        "text": item.text, "gain": round(item.gain, 3), "label": item.label}
+                       for item in self.advice],
+        }
 
 
 def grade_of(score: float) -> str:

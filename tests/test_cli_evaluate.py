@@ -1,0 +1,84 @@
+"""`clonemotion evaluate`: a recorded play of a song in, the score and the advice out."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from clonemotion.cli import main
+from clonemotion.tracking.c3d import write_marker_c3d
+from clonemotion.tracking.frame import MarkerFrame
+from tests.evaluate_players import SONGS, TRACKER_HZ, setup, take
+
+TENNIS_MAP = "head=LFHD+RFHD+LBHD+RBHD,left_hand=LFIN,right_hand=RFIN,left_foot=LANK,right_foot=RANK"
+
+
+def recording(path, **options):
+    """A C3D of the synthetic dancer playing First Steps; its first frame is music time 0."""
+    t_s, markers, visible = take(setup("first-steps"), **options)
+    frames = [MarkerFrame(t, m, v) for t, m, v in zip(t_s - t_s[0], markers, visible)]
+    write_marker_c3d(path, frames, TRACKER_HZ)
+    return path
+
+
+def evaluate(*arguments):
+    return main(["evaluate", "first-steps", "--folder", str(SONGS), "--height", "1.62",
+                 *map(str, arguments)])
+
+
+def test_a_good_play_gets_a_high_score_and_a_json_result(tmp_path, capsys):
+    take_file = recording(tmp_path / "play.c3d", delay_s=0.05, noise_m=0.005)
+    assert evaluate("--markers", take_file, "--json", tmp_path / "result.json") == 0
+    out = capsys.readouterr().out
+    assert out.startswith("First Steps: score ")
+    document = json.loads((tmp_path / "result.json").read_text())
+    assert document["song"] == "first-steps"
+    assert document["score"] >= 85 and document["grade"] in ("S", "A")
+    assert document["frames"] == int(np.ceil(setup("first-steps").duration_s * TRACKER_HZ))
+    assert document["duration_s"] == pytest.approx(setup("first-steps").duration_s, abs=0.02)
+    assert document["elapsed_s"] > 0
+    assert {"time_s", "joint", "tier", "text"} <= set(document["flashes"][0])
+    for item in document["advice"]:
+        assert {"kind", "limb", "time_s", "direction", "magnitude", "text"} <= set(item)
+
+
+def test_a_timid_right_arm_is_told_so(tmp_path, capsys):
+    take_file = recording(tmp_path / "timid.c3d", delay_s=0.05, noise_m=0.005,
+                          amplitude={"right_hand": 0.5})
+    assert evaluate("--markers", take_file) == 0
+    out = capsys.readouterr().out
+    assert "advice: Your right arm moves too little" in out
+
+
+def test_a_recording_that_is_not_this_song_is_refused_with_what_to_do(corpus, capsys):
+    tennis = corpus / "c3d" / "kinematics_tennis_serve.c3d"
+    assert evaluate("--markers", tennis, "--marker-map", TENNIS_MAP) == 1
+    error = capsys.readouterr().err
+    assert str(tennis) in error and "--start-s" in error
+
+
+def test_an_unreadable_recording_names_the_file(corpus, capsys):
+    broken = corpus / "c3d" / "format-suite" / "sgi_int.c3d"
+    assert evaluate("--markers", broken) == 1
+    assert str(broken) in capsys.readouterr().err
+
+
+def test_a_json_path_in_a_missing_folder_is_refused(tmp_path, capsys):
+    take_file = recording(tmp_path / "play.c3d")
+    assert evaluate("--markers", take_file, "--json", tmp_path / "nowhere" / "r.json") == 1
+    assert "--json" in capsys.readouterr().err
+
+
+def test_a_calibrated_body_file_is_used_for_the_player(tmp_path, capsys):
+    from clonemotion.body import calibration_of_body
+    from clonemotion.body.bodyfile import write_body_file
+    from clonemotion.kinematics import Body
+
+    body_file = tmp_path / "player.toml"
+    write_body_file(body_file, calibration_of_body(Body.from_stature(1.62)))
+    take_file = recording(tmp_path / "play.c3d", delay_s=0.05, noise_m=0.005)
+    assert main(["evaluate", "first-steps", "--folder", str(SONGS), "--body", str(body_file),
+                 "--markers", str(take_file), "--json", str(tmp_path / "r.json")]) == 0
+    assert json.loads((tmp_path / "r.json").read_text())["score"] >= 85
