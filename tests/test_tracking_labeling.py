@@ -244,3 +244,32 @@ def test_the_labeling_settings_reach_the_options(dance):
     frames, _ = run(Labeler(RATE_HZ, seed=positions[0], options=options),
                     scramble(t_s, shown, visible, seed=2).clouds)
     assert frames[102].estimated[hand] and not frames[104].visible[hand]  # 50 ms, not 100
+
+
+def test_a_marker_missing_from_the_seed_is_found_by_the_body_priors(dance):
+    t_s, positions = dance
+    seed = positions[0].copy()
+    hand = MARKERS.index("right_hand")
+    seed[hand] = np.nan  # not seen in the calibration pose
+    scrambled = scramble(t_s[:200], positions[:200], np.ones((200, 5), bool),
+                         ghosts_per_frame=1, seed=8)
+    labeler = Labeler(RATE_HZ, seed=seed)
+    frames, assignments = run(labeler, scrambled.clouds)
+    assert not frames[0].visible[hand]
+    found = labeler.options.confirm_frames + 1
+    assert labeling_accuracy(assignments[found:], scrambled.truth[found:])[0] == 1.0
+
+
+def test_when_the_player_steps_out_and_back_every_marker_is_found_again(dance):
+    t_s, positions = dance
+    visible = np.ones(positions.shape[:2], bool)
+    visible[300:360] = False  # a second with nobody in view
+    shown = positions.copy()
+    shown[~visible] = np.nan
+    scrambled = scramble(t_s[:500], shown[:500], visible[:500], seed=9)
+    labeler = Labeler(RATE_HZ, seed=positions[0])
+    frames, assignments = run(labeler, scrambled.clouds)
+    assert not any(frames[k].visible.any() for k in range(310, 360))
+    back = 360 + labeler.options.confirm_frames
+    assert all(f.visible.all() for f in frames[back:])
+    assert labeling_accuracy(assignments[back:], scrambled.truth[back:])[0] == 1.0
