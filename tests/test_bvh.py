@@ -6,7 +6,7 @@ import os
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -185,6 +185,7 @@ def test_any_truncation_gives_only_our_error(cut):
 
 @settings(max_examples=300, suppress_health_check=[HealthCheck.too_slow])
 @given(position=st.integers(0, len(ARM) - 1), replacement=st.binary(min_size=0, max_size=3))
+@example(position=46, replacement=b"\xb2")  # a count "²": a digit to str.isdigit, not to int
 def test_mutated_files_give_only_our_error(position, replacement):
     data = ARM.encode()
     mutated = data[:position] + replacement + data[position + 1:]

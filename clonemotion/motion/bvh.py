@@ -139,7 +139,7 @@ class _Tokens:
 
     def count(self, what: str) -> int:
         token, line = self.take(what)
-        if not token.isdigit():
+        if not (token.isascii() and token.isdigit()):  # "²" is a digit to str.isdigit
             raise self.error(f"expected {what} (a whole number), found {_shown(token)}", line)
         return int(token)
 
