@@ -25,12 +25,12 @@ from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
-from scipy.signal import butter, find_peaks, sosfiltfilt
+from scipy.signal import find_peaks
 from scipy.spatial.transform import Rotation
 
 from clonemotion.errors import EvaluationError
 from clonemotion.evaluate.bodyframe import body_origins_m, to_body_frame
-from clonemotion.evaluate.curvefit import ReferenceCurves, reference_curves
+from clonemotion.evaluate.curvefit import ReferenceCurves, lowpass, reference_curves
 from clonemotion.kinematics.body import skeleton_stature_m
 from clonemotion.kinematics.markers import MARKERS, markers_from_positions
 from clonemotion.motion.motion import Motion
@@ -106,13 +106,6 @@ class Chart:
         return None
 
 
-def _lowpass(values: np.ndarray, fps: float, cutoff_hz: float) -> np.ndarray:
-    if cutoff_hz >= fps / 2 or len(values) < 16:
-        return values
-    sos = butter(2, cutoff_hz, fs=fps, output="sos")
-    return sosfiltfilt(sos, values, axis=0, padlen=min(len(values) - 1, 3 * 6))
-
-
 def marker_variances_m2(markers_body_m: np.ndarray) -> np.ndarray:
     """Mean squared distance of each marker ``(5,)`` from its mean body-frame position."""
     deviation = markers_body_m - markers_body_m.mean(axis=0)
@@ -155,8 +148,8 @@ def build_chart(motion: Motion, *, offset_s: float = 0.0,
     events: list[tuple[int, float, str]] = []
     for name in important:
         columns = [motion.skeleton.index(joint) for joint in LIMB_JOINTS[name]]
-        angles = _lowpass(rotvecs[:, columns].reshape(motion.frame_count, -1), motion.fps,
-                          ANGLE_CUTOFF_HZ)
+        angles = lowpass(rotvecs[:, columns].reshape(motion.frame_count, -1), motion.fps,
+                         ANGLE_CUTOFF_HZ)
         for frame, strength in zip(*_turning_points(angles, motion.fps)):
             events.append((int(frame), float(strength), name))
     events.sort()
