@@ -124,9 +124,13 @@ def _turning_points(angles: np.ndarray, fps: float) -> tuple[np.ndarray, np.ndar
     return np.concatenate(frames), np.concatenate(strengths)
 
 
-def build_chart(motion: Motion, *, offset_s: float = 0.0,
-                labels: Sequence[LabelLike] = ()) -> Chart:
-    """The chart of a (retargeted) game-skeleton motion whose frame 0 is at music ``offset_s``."""
+def build_chart(motion: Motion, *, offset_s: float = 0.0, labels: Sequence[LabelLike] = (),
+                markers_m: np.ndarray | None = None) -> Chart:
+    """The chart of a (retargeted) game-skeleton motion whose frame 0 is at music ``offset_s``.
+
+    ``markers_m`` ``(F, 5, 3)``: where the player's markers would be on the motion, when they
+    are not worn exactly on their joints (:func:`clonemotion.body.placement.place_markers`).
+    """
     if motion.frame_count < 2:
         raise EvaluationError("a chart needs a motion of at least two frames")
     for joints in LIMB_JOINTS.values():
@@ -134,7 +138,13 @@ def build_chart(motion: Motion, *, offset_s: float = 0.0,
             if joint not in motion.skeleton.names:
                 raise EvaluationError(f"a chart needs a game-skeleton motion; it has no {joint}"
                                       " joint (map the motion onto the game skeleton first)")
-    markers = markers_from_positions(motion.skeleton, motion.positions_m)
+    if markers_m is None:
+        markers = markers_from_positions(motion.skeleton, motion.positions_m)
+    else:
+        markers = np.asarray(markers_m, dtype=float)
+        if markers.shape != (motion.frame_count, len(MARKERS), 3):
+            raise EvaluationError(f"the reference's markers must be ({motion.frame_count}, 5, "
+                                  f"3), one set a frame; got {markers.shape}")
     visible = np.ones(markers.shape[:2], dtype=bool)
     body = to_body_frame(markers, body_origins_m(markers, visible))
     variances = marker_variances_m2(body)

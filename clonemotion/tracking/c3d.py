@@ -39,11 +39,14 @@ from clonemotion.tracking.frame import MarkerFrame
 UNITS_M: dict[str, float] = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "in": 0.0254,
                              "ft": 0.3048}
 MarkerMap = str | Mapping[str, str | Sequence[str]]
+# The label of the point whose X is each frame's own time, in recordings that keep it.
+FRAME_TIME_LABEL = "FRAME_TIME"
 
 
 @dataclass(frozen=True)
 class MarkerRecording:
-    """Five markers over time: ``t_s`` ``(F,)`` from 0, ``positions_m`` ``(F, 5, 3)`` in the
+    """Five markers over time: ``t_s`` ``(F,)`` from 0 (or the times the file kept for its
+    frames, see :func:`write_marker_c3d`), ``positions_m`` ``(F, 5, 3)`` in the
     world frame (NaN where invisible), ``visible`` ``(F, 5)``; ``labels`` are the file's labels
     that made each marker, ``up`` the file's up axis."""
 
@@ -215,12 +218,22 @@ def read_marker_c3d(path: str | Path, marker_map: MarkerMap | None = None,
     positions[~visible] = np.nan
     used = {name: tuple(labels[_find_label(label, labels, path)] for label in mapping[name])
             for name in MARKERS}
-    return MarkerRecording(np.arange(len(positions)) / rate_hz, positions, visible, rate_hz,
-                           used, axis, path)
+    t_s = np.arange(len(positions)) / rate_hz
+    if FRAME_TIME_LABEL in labels:
+        t_s = points[:, labels.index(FRAME_TIME_LABEL), 0].astype(np.float64)
+        if not (np.isfinite(t_s).all() and (np.diff(t_s) > 0).all()):
+            raise MarkerFileError(path, f"its {FRAME_TIME_LABEL} times do not rise from frame "
+                                  "to frame", hint="the recording is damaged")
+    return MarkerRecording(t_s, positions, visible, rate_hz, used, axis, path)
 
 
-def write_marker_c3d(path: str | Path, frames: Sequence[MarkerFrame], rate_hz: float) -> None:
+def write_marker_c3d(path: str | Path, frames: Sequence[MarkerFrame], rate_hz: float, *,
+                     frame_times: bool = False) -> None:
     """Write the frames as a C3D of the five markers (metres, world frame Y up, NaN invisible).
+
+    With ``frame_times`` each frame's own time (``MarkerFrame.t_s``) is kept too, as the X of
+    a sixth point labelled ``FRAME_TIME_LABEL``: C3D frames are otherwise evenly spaced, and a
+    live tracker's are not. Other readers see it as one more (odd) marker.
 
     Crash-safe: a temporary file beside the target is flushed and renamed over it. Raises
     :class:`FileWriteError` naming the file when it cannot be written.
@@ -235,11 +248,17 @@ def write_marker_c3d(path: str | Path, frames: Sequence[MarkerFrame], rate_hz: f
     if not target.parent.is_dir():
         raise FileWriteError(f"cannot write {target}: the folder {target.parent} does not exist")
     positions = np.stack([frame.positions_m for frame in frames])  # (F, 5, 3), NaN invisible
-    points = np.ones((4, len(MARKERS), len(frames)))
+    labels = list(MARKERS)
+    if frame_times:
+        times = np.zeros((len(frames), 1, 3))
+        times[:, 0, 0] = [frame.t_s for frame in frames]
+        positions = np.concatenate([positions, times], axis=1)
+        labels.append(FRAME_TIME_LABEL)
+    points = np.ones((4, len(labels), len(frames)))
     points[:3] = positions.transpose(2, 1, 0)
     c3d = ezc3d.c3d()
     c3d["parameters"]["POINT"]["RATE"]["value"] = [float(rate_hz)]
-    c3d["parameters"]["POINT"]["LABELS"]["value"] = list(MARKERS)
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = labels
     c3d["parameters"]["POINT"]["UNITS"]["value"] = ["m"]
     c3d.add_parameter("POINT", "X_SCREEN", "+X")
     c3d.add_parameter("POINT", "Y_SCREEN", "+Y")
