@@ -273,3 +273,30 @@ def test_when_the_player_steps_out_and_back_every_marker_is_found_again(dance):
     back = 360 + labeler.options.confirm_frames
     assert all(f.visible.all() for f in frames[back:])
     assert labeling_accuracy(assignments[back:], scrambled.truth[back:])[0] == 1.0
+
+
+def test_hands_seeded_the_wrong_way_round_are_swapped_back(dance):
+    t_s, positions = dance
+    seed = positions[0].copy()
+    seed[[1, 2]] = seed[[2, 1]]  # a calibration that took the left hand for the right
+    scrambled = scramble(t_s[:600], positions[:600], np.ones((600, 5), bool), seed=10)
+    labeler = Labeler(RATE_HZ, seed=seed)
+    _, assignments = run(labeler, scrambled.clouds)
+    assert labeling_accuracy(assignments[:30], scrambled.truth[:30])[0] < 0.7  # swapped
+    fixed = int((labeler.options.swap_after_s + 1.5) * RATE_HZ)
+    assert labeling_accuracy(assignments[fixed:], scrambled.truth[fixed:])[0] == 1.0
+
+
+def test_arms_crossed_in_the_real_macarena_are_not_taken_for_a_swap(corpus):
+    from clonemotion.kinematics.markers import markers_from_positions
+    from clonemotion.motion import map_to_game, read_bvh
+
+    path = corpus / "bvh" / "cmu_143_35.bvh"  # hands on the opposite shoulders, then the hips
+    if not path.is_file():
+        pytest.skip(f"{path} is not in this copy of the corpus")
+    motion = map_to_game(read_bvh(path, drop_first_frame=True).motion).motion
+    positions = markers_from_positions(motion.skeleton, motion.positions_m)
+    t_s = np.arange(len(positions)) / motion.fps
+    scrambled = scramble(t_s, positions, np.ones(positions.shape[:2], bool), seed=11)
+    _, assignments = run(Labeler(motion.fps, seed=positions[0]), scrambled.clouds)
+    assert labeling_accuracy(assignments, scrambled.truth)[0] == 1.0

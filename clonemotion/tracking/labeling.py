@@ -58,6 +58,7 @@ from clonemotion.tracking.source import PointCloud, StatusEvent
 
 HEAD, LEFT_HAND, RIGHT_HAND, LEFT_FOOT, RIGHT_FOOT = range(len(MARKERS))
 _NO_POINT = 1e9  # cost of a forbidden pairing (linear_sum_assignment takes no infinities)
+_BODY_CHECK_EVERY = 10  # samples between checks of the body's axis and the hands' sides
 
 
 @dataclass(frozen=True)
@@ -82,6 +83,11 @@ class LabelingOptions:
     candidate_gate_m: float = 0.3  # how far a candidate point may move between samples
     max_speed_m_s: float = 15.0  # fastest a marker moves (a racket hand: 13.5 m/s)
     seed_speed_m_s: float = 3.0  # how fast a marker may be moving when the labels are seeded
+    # Hands on each other's side of the body for this long more than on their own sides are
+    # taken as swapped labels (the real dances cross arms for at most 0.85 s at a time): a
+    # swap after a clap or a fast cross is undone.
+    swap_after_s: float = 2.5
+    swap_margin_m: float = 0.15  # how far past each other the hands count as crossed
 
     @classmethod
     def from_config(cls, config) -> LabelingOptions:
@@ -184,6 +190,8 @@ class Labeler:
         self._candidates: list[_Candidate] = []
         self._lateral = np.array([1.0, 0.0, 0.0])  # the player's right, horizontal
         self._recent: list[np.ndarray] = []  # the last clouds, while waiting for a seed
+        self._samples = 0
+        self._crossed_s = 0.0  # how much longer the hands were on the wrong sides than not
         self.assignment = np.full(count, -1)
         if seed is not None:
             self.reset(seed)
@@ -200,14 +208,15 @@ class Labeler:
         for i, track in enumerate(self._tracks):
             # velocity unknown: a few m/s, moving as a limb in a dance may
             track.__init__(seed[i].tolist() if known[i] else [0.0] * 3, [0.0] * 3, self._r,
-                           0.0, o.seed_speed_m_s ** 2, o.max_process_noise / 4)
+                           0.0, o.seed_speed_m_s ** 2, o.min_process_noise)
             self._last_seen[i] = list(track.position)
         self._tracked = known.tolist()
         self._backups = {}
         self._candidates = []
-        lateral = _lateral_from(seed, known)
-        if lateral is not None:
-            self._lateral = lateral
+        # the body's right from the feet (the hands of a seed may be crossed, or wrong)
+        feet_only = known & np.array([False, False, False, True, True])
+        lateral = _lateral_from(seed, feet_only)
+        self._lateral = lateral if lateral is not None else np.array([1.0, 0.0, 0.0])
 
     # -- one sample ------------------------------------------------------------------------
 
@@ -249,6 +258,9 @@ class Labeler:
                     self._tracked[i] = False
         if self._candidates or -1 in taken:
             self._reacquire(points, taken)
+        self._samples += 1
+        if self._samples % _BODY_CHECK_EVERY == 0:
+            self._check_sides(dt * _BODY_CHECK_EVERY)
         self.assignment = np.array(taken)
         visible = [t >= 0 or tracked for t, tracked in zip(taken, self._tracked)]
         # a labelled marker is where its point was; a coasting one where it is predicted
@@ -343,6 +355,34 @@ class Labeler:
                 taken[i] = choices[best]
                 costs[i] = row[best]
                 variances[i] = variance
+
+    def _check_sides(self, since_s: float) -> None:
+        """Follow the body's lateral axis on the feet as the player turns, and undo a swap of
+        the hands that has lasted ``swap_after_s``."""
+        tracks, tracked = self._tracks, self._tracked
+        if tracked[LEFT_FOOT] and tracked[RIGHT_FOOT]:
+            axis = np.subtract(tracks[RIGHT_FOOT].position, tracks[LEFT_FOOT].position)
+            axis[1] = 0.0
+            norm = float(np.linalg.norm(axis))
+            # a turn moves the axis little between checks; a crossing step flips it
+            if norm > 0.1 and float(np.dot(axis, self._lateral)) > 0.3 * norm:
+                blended = 0.7 * self._lateral + 0.3 * axis / norm
+                self._lateral = blended / np.linalg.norm(blended)
+        if not (tracked[LEFT_HAND] and tracked[RIGHT_HAND]):
+            self._crossed_s = 0.0
+            return
+        side = float(np.dot(np.subtract(tracks[RIGHT_HAND].position,
+                                        tracks[LEFT_HAND].position), self._lateral))
+        # time on the wrong sides counts up, time on the right sides counts down
+        crossed = side < -self.options.swap_margin_m
+        self._crossed_s = max(0.0, self._crossed_s + (since_s if crossed else -since_s))
+        if self._crossed_s > self.options.swap_after_s:
+            tracks[LEFT_HAND], tracks[RIGHT_HAND] = tracks[RIGHT_HAND], tracks[LEFT_HAND]
+            seen = self._last_seen
+            seen[LEFT_HAND], seen[RIGHT_HAND] = seen[RIGHT_HAND], seen[LEFT_HAND]
+            self._backups.pop(LEFT_HAND, None)
+            self._backups.pop(RIGHT_HAND, None)
+            self._crossed_s = 0.0
 
     # -- seeding and re-acquisition --------------------------------------------------------
 
