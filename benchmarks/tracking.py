@@ -15,6 +15,9 @@ Figures:
   and the worst of seeds 0-9, and the peer ``labeling_accuracy_plain_hungarian_030m`` (Hungarian
   on constant-velocity predictions with a 0.30 m gate; NOTES measured 74 % with its own ghosts)
   on the seed-0 trial;
+- ``labeling_accuracy.<dance>_3mm_10pct_2ghosts`` (%, seed 0): the same trial on the five
+  markers (joints) of the corpus's BVH dances — the Charleston, the chicken dance (claps), the
+  Macarena (crossed arms) and the Bandai Namco dance (30 fps) — where no goal is set;
 - ``gapfill_mean_error.tennis_rsho_gaps`` (mm, the 10 real RSHO gaps of
   ``kinematics_tennis_serve_nan.c3d`` against the complete take; the goal ≤ 20 mm), the peer
   ``gapfill_mean_error_cubic_spline`` and the time to fill the take (ms).
@@ -38,6 +41,8 @@ from clonemotion.tracking.synthetic import Scrambled, labeling_trial
 TENNIS_MAP = ("head=LFHD+RFHD+LBHD+RBHD,left_hand=LFIN,right_hand=RFIN,left_foot=LANK,"
               "right_foot=RANK")
 SEEDS = range(10)
+DANCES = {"cmu_93_03.bvh": "charleston", "cmu_143_34.bvh": "chicken_dance",
+          "cmu_143_35.bvh": "macarena", "bandai_dance-short_normal_001.bvh": "bandai_dance"}
 
 
 def label_all(rate_hz: float, seed_pose: np.ndarray, trial: Scrambled
@@ -82,6 +87,27 @@ def plain_assignment(rate_hz: float, seed_pose: np.ndarray, trial: Scrambled,
         velocity = np.where(both[:, None], (new - position) / dt, 0.0)
         position, seen = new, hit
     return assignments
+
+
+def dance_accuracies(corpus: Path) -> list[Figure]:
+    """Labeling on the real dances of the corpus (BVH joints as markers)."""
+    from clonemotion.kinematics.markers import markers_from_positions
+    from clonemotion.motion import map_to_game, read_bvh
+
+    figures = []
+    for name, what in DANCES.items():
+        path = corpus / "bvh" / name
+        if not path.is_file():
+            continue
+        motion = map_to_game(read_bvh(path, drop_first_frame=name.startswith("cmu")).motion
+                             ).motion
+        positions = markers_from_positions(motion.skeleton, motion.positions_m)
+        t_s = np.arange(len(positions)) / motion.fps
+        trial = labeling_trial(t_s, positions, seed=0)
+        assignments, _ = label_all(motion.fps, positions[0], trial)
+        figures.append(Figure(f"labeling_accuracy.{what}_3mm_10pct_2ghosts",
+                              labeling_accuracy(assignments, trial.truth)[0] * 100, "%"))
+    return figures
 
 
 def run(corpus: Path) -> list[Figure]:
@@ -129,6 +155,7 @@ def run(corpus: Path) -> list[Figure]:
                float(np.min(accuracies)) * 100, "%"),
         Figure("labeling_accuracy_plain_hungarian_030m.tennis_3mm_10pct_2ghosts",
                plain * 100, "%"),
+        *dance_accuracies(corpus),
         Figure("gapfill_mean_error.tennis_rsho_gaps", error_mm(filled), "mm"),
         Figure("gapfill_mean_error_cubic_spline.tennis_rsho_gaps", error_mm(spline), "mm"),
         Figure("gapfill_time.tennis_39markers_1092frames", fill_s * 1000, "ms"),
