@@ -300,3 +300,13 @@ def test_arms_crossed_in_the_real_macarena_are_not_taken_for_a_swap(corpus):
     scrambled = scramble(t_s, positions, np.ones(positions.shape[:2], bool), seed=11)
     _, assignments = run(Labeler(motion.fps, seed=positions[0]), scrambled.clouds)
     assert labeling_accuracy(assignments, scrambled.truth)[0] == 1.0
+
+
+def test_after_a_break_in_the_stream_the_markers_are_labelled_where_they_are(dance):
+    t_s, positions = dance
+    scrambled = scramble(t_s, positions, np.ones(positions.shape[:2], bool), seed=12)
+    clouds = list(scrambled.clouds[:200]) + list(scrambled.clouds[320:500])  # 2 s missing
+    truth = list(scrambled.truth[:200]) + list(scrambled.truth[320:500])
+    frames, assignments = run(Labeler(RATE_HZ, seed=positions[0]), clouds)
+    assert labeling_accuracy(assignments, truth)[0] == 1.0
+    assert not frames[200].estimated.any()

@@ -59,6 +59,7 @@ from clonemotion.tracking.source import PointCloud, StatusEvent
 HEAD, LEFT_HAND, RIGHT_HAND, LEFT_FOOT, RIGHT_FOOT = range(len(MARKERS))
 _NO_POINT = 1e9  # cost of a forbidden pairing (linear_sum_assignment takes no infinities)
 _BODY_CHECK_EVERY = 10  # samples between checks of the body's axis and the hands' sides
+_BREAK_REACH_M = 0.3  # after a break in the stream, how far from where it was a marker may be
 
 
 @dataclass(frozen=True)
@@ -247,6 +248,16 @@ class Labeler:
         self._dt = dt
         for track in self._tracks:
             track.predict(dt)
+        if dt > self.options.max_predict_s:
+            # A break in the stream: the motion before it says nothing of where the markers
+            # went since; look for each near where it was, as at a seed.
+            for track in self._tracks:
+                track.position = [a - dt * b for a, b in zip(track.position, track.velocity)]
+                track.velocity = [0.0] * 3
+                track.p00 = min(track.p00, _BREAK_REACH_M ** 2)
+                track.p01 = 0.0
+                track.p11 = min(track.p11, self.options.seed_speed_m_s ** 2)
+            self._backups = {}
         for backup, _, _ in self._backups.values():
             backup.predict(dt)
         taken = self._assign(points)
