@@ -170,25 +170,33 @@ def build_parser() -> argparse.ArgumentParser:
                           "songs.folder setting)")
     retarget.set_defaults(handler=_retarget)
 
-    evaluate = commands.add_parser(
-        "evaluate", help="score a recorded play of a song: score, grade and advice")
-    evaluate.add_argument("song", help="the song's id (in the songs folder) or its folder")
-    evaluate.add_argument("--markers", type=Path, required=True,
-                          help="the C3D recording of the five markers")
-    evaluate.add_argument("--marker-map", help="which labels make each marker, as for "
-                          "`calibrate body` (default: the file has labels head, left_hand, ...)")
-    evaluate.add_argument("--up", choices=("y", "z"), help="the file's up axis (default: "
-                          "detected)")
-    evaluate.add_argument("--start-s", type=float, default=0.0,
-                          help="the music time of the recording's first frame (default: 0)")
-    player = evaluate.add_mutually_exclusive_group(required=True)
+    replay = commands.add_parser(
+        "replay", help="play a recording through the game as fast as the CPU allows: score, "
+        "grade, advice")
+    source = replay.add_mutually_exclusive_group(required=True)
+    source.add_argument("--play", type=Path, help="a recorded play (a folder in plays/): "
+                        "replay it and check that the result is the one it showed")
+    source.add_argument("--markers", type=Path, help="a C3D recording of the five markers")
+    replay.add_argument("--song", help="the song danced in the --markers recording: its id "
+                        "(in the songs folder) or its folder")
+    replay.add_argument("--marker-map", help="which labels make each marker, as for `calibrate "
+                        "body` (default: the file has labels head, left_hand, ...)")
+    replay.add_argument("--up", choices=("y", "z"), help="the file's up axis (default: "
+                        "detected)")
+    replay.add_argument("--start-s", type=float, default=0.0,
+                        help="the music time of the recording's first frame (default: 0)")
+    player = replay.add_mutually_exclusive_group()
     player.add_argument("--height", type=float, help="the player's height in metres")
     player.add_argument("--body", type=Path, help="the player's body file (from `clonemotion "
-                        "calibrate body`: its marker offsets are applied)")
-    evaluate.add_argument("--json", type=Path, help="also write the result to this JSON file")
-    evaluate.add_argument("--folder", type=Path, help="the songs folder (default: the "
-                          "songs.folder setting)")
-    evaluate.set_defaults(handler=_evaluate)
+                        "calibrate body`)")
+    player.add_argument("--calibrate-from-start", action="store_true",
+                        help="measure the player from the recording's first two seconds")
+    replay.add_argument("--placement", default="joints", help="with --calibrate-from-start: "
+                        "where the markers are worn, joints or plug-in-gait")
+    replay.add_argument("--json", type=Path, help="also write the result to this JSON file")
+    replay.add_argument("--folder", type=Path, help="the songs folder (default: the "
+                        "songs.folder setting)")
+    replay.set_defaults(handler=_replay)
 
     record = commands.add_parser("record", help="record what the tracker delivers as a C3D "
                                  "file of the five markers")
@@ -469,6 +477,9 @@ def _songs_import(args: argparse.Namespace) -> int:
     return 0
 
 
+MIN_REPLAY_HZ = 20
+
+
 def _read_body(path: Path):
     from clonemotion.body.bodyfile import read_body
 
@@ -529,58 +540,102 @@ def _retarget(args: argparse.Namespace) -> int:
     return 0
 
 
-def _evaluate(args: argparse.Namespace) -> int:
-    import json
+def _replay(args: argparse.Namespace) -> int:
     import time
-
-    import numpy as np
-
-    from clonemotion.atomicfile import write_atomic
-    from clonemotion.body.reconstruct import reconstruct
-    from clonemotion.body.bodyfile import read_body_file
-    from clonemotion.errors import EvaluationError
-    from clonemotion.evaluate import EvaluationSettings, build_chart, evaluate_performance
-    from clonemotion.kinematics import Body
-    from clonemotion.kinematics.markers import marker_indices
-    from clonemotion.retarget import retarget
-    from clonemotion.songs import load_song
-    from clonemotion.songs.derived import reference_motion, song_contacts
-    from clonemotion.tracking.c3d import read_marker_c3d
 
     started = time.perf_counter()
     if args.json is not None and (args.json.is_dir() or not args.json.parent.is_dir()):
         raise ConfigError(f"--json {args.json}: name a file in an existing folder")
-    settings = EvaluationSettings.from_config(args.settings)
+    if args.play is not None:
+        return _replay_play(args, started)
+    if args.song is None:
+        raise ConfigError("replay --markers needs --song: the song danced in the recording")
+    if args.height is None and args.body is None and not args.calibrate_from_start:
+        raise ConfigError("replay --markers needs the player: --height, --body or "
+                          "--calibrate-from-start")
+    return _replay_markers(args, started)
+
+
+def _replay_markers(args: argparse.Namespace, started: float) -> int:
+    from clonemotion.body import calibrate, calibration_of_body
+    from clonemotion.body.bodyfile import read_body_file
+    from clonemotion.errors import MarkerFileError
+    from clonemotion.evaluate import EvaluationSettings
+    from clonemotion.game import PlaySetup, Session, prepare_chart
+    from clonemotion.game.playlog import frames_of, replay_frames
+    from clonemotion.kinematics import Body
+    from clonemotion.songs import load_song
+    from clonemotion.tracking.c3d import read_marker_c3d
+
     folder = Path(args.song) if Path(args.song).is_dir() else _song_folder(args, args.song)
     song = load_song(folder, check_media=False)
     marker_map = args.marker_map
     if marker_map is not None and Path(marker_map).is_file():
         marker_map = Path(marker_map).read_text(encoding="utf-8").strip()
     recording = read_marker_c3d(args.markers, marker_map, args.up)
-    markers_m = recording.positions_m
-    if args.body is not None:
+    if recording.rate_hz < MIN_REPLAY_HZ:
+        raise MarkerFileError(args.markers, f"{recording.rate_hz:g} frames a second is too few "
+                              f"to judge a dance", hint=f"record at {MIN_REPLAY_HZ} Hz or more")
+    if args.calibrate_from_start:
+        calibration = calibrate(recording.t_s, recording.positions_m, recording.visible,
+                                placement=args.placement, start_s=float(recording.t_s[0]),
+                                standing=True)
+    elif args.body is not None:
         calibration = read_body_file(args.body)
-        body = calibration.body
-        # The joints the markers stand for, from where the calibration found them worn.
-        pose = reconstruct(calibration, recording.t_s, markers_m, recording.visible)
-        markers_m = np.where(recording.visible[..., None],
-                             pose.positions_m[:, marker_indices(pose.skeleton)], np.nan)
     else:
-        body = Body.from_stature(args.height)
-    reference = reference_motion(song)
-    motion = retarget(reference, body, song_contacts(song, reference)).motion
-    chart = build_chart(motion, offset_s=song.offset_s, labels=song.labels)
+        calibration = calibration_of_body(Body.from_stature(args.height))
+    setup = PlaySetup(song.id, calibration, EvaluationSettings.from_config(args.settings))
+    chart = prepare_chart(song, calibration)
     t_s = args.start_s + recording.t_s
     song_start, song_end = chart.reference.t_s[0], chart.reference.t_s[-1]
-    overlap = min(t_s[-1], song_end) - max(t_s[0], song_start)
-    if overlap < 0.5 * (song_end - song_start):
-        raise EvaluationError(
-            f"{args.markers}: the recording covers {t_s[0]:.1f}-{t_s[-1]:.1f} s of music time "
-            f"but {song.id} dances {song_start:.1f}-{song_end:.1f} s: record the whole song, or "
-            "say with --start-s when in the song the recording starts")
-    result = evaluate_performance(chart, t_s, markers_m, recording.visible, settings=settings)
-    elapsed_s = time.perf_counter() - started
+    if min(t_s[-1], song_end) - max(t_s[0], song_start) < 0.5 * (song_end - song_start):
+        raise MarkerFileError(
+            args.markers, f"it covers {t_s[0]:.1f}-{t_s[-1]:.1f} s of music time but {song.id} "
+            f"dances {song_start:.1f}-{song_end:.1f} s", hint="record the whole song, or say "
+            "with --start-s when in the song the recording starts")
+    session = replay_frames(Session(chart, settings=setup.settings),
+                            frames_of(t_s, recording.positions_m, recording.visible))
+    _show_result(args, song, session, recording.frame_count,
+                 float(recording.t_s[-1] - recording.t_s[0]), started)
+    return 0
 
+
+def _replay_play(args: argparse.Namespace, started: float) -> int:
+    from clonemotion.errors import SongError
+    from clonemotion.game import Session, prepare_chart
+    from clonemotion.game.playlog import read_play, replay_frames, song_fingerprint
+    from clonemotion.songs import load_song
+
+    play = read_play(args.play)
+    song = load_song(_song_folder(args, play.setup.song_id), check_media=False)
+    if song_fingerprint(song) != play.song_fingerprint:
+        raise SongError(song.folder, f"the song has changed since the play {play.folder} was "
+                        "recorded, so its result cannot be reproduced",
+                        hint="replay it with the song as it was")
+    session = Session(prepare_chart(song, play.setup.calibration),
+                      settings=play.setup.settings, start_s=play.setup.start_s,
+                      end_s=play.setup.end_s)
+    replay_frames(session, play.frames)
+    times = [frame.t_s for frame in play.frames]
+    result = _show_result(args, song, session, len(times), times[-1] - times[0], started)
+    summary = result.summary()
+    found = {key: summary[key] for key in ("score", "moment_score", "grade")}
+    found["advice"] = [item["text"] for item in summary["advice"]]
+    if found != play.shown:
+        print(f"the replay DIFFERS from the play, which showed {play.shown}", file=sys.stderr)
+        return 1
+    print("the same result as the play showed")
+    return 0
+
+
+def _show_result(args: argparse.Namespace, song, session, frames: int, duration_s: float,
+                 started: float):
+    import json
+    import time
+
+    from clonemotion.atomicfile import write_atomic
+
+    result = session.finish()
     print(f"{song.title}: score {result.score:.0f} ({result.grade}), moment by moment "
           f"{result.moment_score:.0f}")
     for limb in result.limbs:
@@ -590,12 +645,14 @@ def _evaluate(args: argparse.Namespace) -> int:
         print(f"  advice: {item.text}")
     if not result.advice:
         print("  advice: none — well danced")
+    if session.late_frames:
+        print(f"  {session.late_frames} frames came out of time order and were left out")
     if args.json is not None:
-        document = {"song": song.id, **result.summary(), "frames": recording.frame_count,
-                    "duration_s": round(float(recording.t_s[-1] - recording.t_s[0]), 3),
-                    "elapsed_s": round(elapsed_s, 3)}
+        document = {"song": song.id, **result.summary(), "frames": frames,
+                    "duration_s": round(duration_s, 3),
+                    "elapsed_s": round(time.perf_counter() - started, 3)}
         write_atomic(args.json, json.dumps(document, indent=1) + "\n")
-    return 0
+    return result
 
 
 def _record(args: argparse.Namespace) -> int:

@@ -109,6 +109,16 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("labeling", "confirm_frames", int, 3,
             "Samples a new point must persist before the labeling gives it to a lost marker "
             "(ghost points come and go).", _between(1, 30)),
+    Setting("plays", "folder", str, "plays",
+            "Folder every play is recorded in (markers, body, settings, result) for "
+            "`clonemotion replay --play`; a relative path is taken from the folder of this "
+            "settings file. The operator may empty it at any time."),
+    Setting("plays", "record", bool, True,
+            "Record every play (false: keep no recordings)."),
+    Setting("plays", "offset_ms", int, 0,
+            "Audio and display latency, in ms, taken off the music clock so that the judge "
+            "sees the player as the music heard them (the sync calibration sets it).",
+            _between(-300, 300)),
     Setting("evaluation", "judge_window_s", float, 0.2,
             "Seconds either side of a key posture in which the closest moment counts: one "
             "visual reaction time (0.18-0.2 s).", _between(0.05, 0.5)),

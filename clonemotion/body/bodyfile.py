@@ -57,10 +57,25 @@ def read_body_file(path: str | Path) -> BodyCalibration:
     """The calibration a body file holds (a plain body file gives markers on the joints)."""
     path = Path(path)
     try:
-        document = tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such body file") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
+    except (OSError, UnicodeDecodeError) as error:
+        raise ConfigError(f"{path}: cannot be read ({error})") from None
+    return parse_body_text(text, path)
+
+
+def as_recorded(calibration: BodyCalibration) -> BodyCalibration:
+    """The calibration as a body file keeps it (its numbers rounded as written): what a play
+    must use, so that its recording replays to the same result."""
+    return parse_body_text(body_file_text(calibration), Path("<calibration>"))
+
+
+def parse_body_text(text: str, path: Path) -> BodyCalibration:
+    """The calibration of a body file's text; ``path`` names it in errors."""
+    try:
+        document = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{path}: cannot be read as TOML ({error})") from None
     try:
         if "body" not in document:

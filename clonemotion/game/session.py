@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from clonemotion.body.bodyfile import as_recorded
 from clonemotion.body.calibrate import BodyCalibration
 from clonemotion.body.placement import place_markers
 from clonemotion.errors import EvaluationError
@@ -54,6 +55,10 @@ class PlaySetup:
     end_s: float | None = None
     speed: float = 1.0
     offset_ms: float = 0.0
+
+    def __post_init__(self) -> None:
+        # The play uses the calibration as its recording will keep it (see as_recorded).
+        object.__setattr__(self, "calibration", as_recorded(self.calibration))
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,5 @@
-"""`clonemotion evaluate`: a recorded play of a song in, the score and the advice out."""
+"""`clonemotion replay`: a recording of a play in, through the same Session as live play, the
+score and the advice out; a recorded play replayed gives the result it showed."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ def recording(path, **options):
 
 
 def evaluate(*arguments):
-    return main(["evaluate", "first-steps", "--folder", str(SONGS), "--height", "1.62",
+    return main(["replay", "--song", "first-steps", "--folder", str(SONGS), "--height", "1.62",
                  *map(str, arguments)])
 
 
@@ -56,7 +57,7 @@ def test_a_recording_that_is_not_this_song_is_refused_with_what_to_do(corpus, ca
     tennis = corpus / "c3d" / "kinematics_tennis_serve.c3d"
     assert evaluate("--markers", tennis, "--marker-map", TENNIS_MAP) == 1
     error = capsys.readouterr().err
-    assert str(tennis) in error and "--start-s" in error
+    assert str(tennis) in error and "--start-s" in error and "21.8 s" in error
 
 
 def test_an_unreadable_recording_names_the_file(corpus, capsys):
@@ -79,6 +80,7 @@ def test_a_calibrated_body_file_is_used_for_the_player(tmp_path, capsys):
     body_file = tmp_path / "player.toml"
     write_body_file(body_file, calibration_of_body(Body.from_stature(1.62)))
     take_file = recording(tmp_path / "play.c3d", delay_s=0.05, noise_m=0.005)
-    assert main(["evaluate", "first-steps", "--folder", str(SONGS), "--body", str(body_file),
-                 "--markers", str(take_file), "--json", str(tmp_path / "r.json")]) == 0
+    assert main(["replay", "--song", "first-steps", "--folder", str(SONGS), "--body",
+                 str(body_file), "--markers", str(take_file), "--json",
+                 str(tmp_path / "r.json")]) == 0
     assert json.loads((tmp_path / "r.json").read_text())["score"] >= 85
