@@ -84,3 +84,41 @@ def test_a_calibrated_body_file_is_used_for_the_player(tmp_path, capsys):
                  str(body_file), "--markers", str(take_file), "--json",
                  str(tmp_path / "r.json")]) == 0
     assert json.loads((tmp_path / "r.json").read_text())["score"] >= 85
+
+
+def test_the_real_tennis_serve_against_a_corpus_dance_scores_low_and_sane(corpus, tmp_path,
+                                                                         capsys):
+    """Real markers from a real tracker, a song imported from a real dance: no crash, and a
+    tennis serve is no Macarena."""
+    songs = tmp_path / "songs"
+    songs.mkdir()
+    assert main(["songs", "--folder", str(songs), "import-bvh",
+                 str(corpus / "bvh" / "cmu_143_35.bvh"), "--title", "Macarena", "--bpm", "103",
+                 "--id", "macarena"]) == 0
+    tennis = corpus / "c3d" / "kinematics_tennis_serve.c3d"
+    assert main(["replay", "--song", "macarena", "--folder", str(songs), "--markers",
+                 str(tennis), "--marker-map", TENNIS_MAP, "--calibrate-from-start",
+                 "--placement", "plug-in-gait", "--json", str(tmp_path / "r.json")]) == 0
+    document = json.loads((tmp_path / "r.json").read_text())
+    assert 0 < document["score"] < 50 and document["grade"] in ("D", "E")
+    assert document["frames"] == 1092 and document["advice"]
+    assert "Macarena: score" in capsys.readouterr().out
+
+
+def test_a_recording_too_slow_to_judge_is_refused(tmp_path, capsys):
+    t_s, markers, visible = take(setup("first-steps"))
+    slow = slice(None, None, 12)  # 10 frames a second
+    frames = [MarkerFrame(t, m, v) for t, m, v in zip(t_s[slow] - t_s[0], markers[slow],
+                                                       visible[slow])]
+    write_marker_c3d(tmp_path / "slow.c3d", frames, 10.0)
+    assert evaluate("--markers", tmp_path / "slow.c3d") == 1
+    assert "too few" in capsys.readouterr().err
+
+
+def test_replay_needs_the_song_and_the_player(tmp_path, capsys):
+    take_file = recording(tmp_path / "play.c3d")
+    assert main(["replay", "--markers", str(take_file), "--height", "1.7"]) == 1
+    assert "--song" in capsys.readouterr().err
+    assert main(["replay", "--song", "first-steps", "--folder", str(SONGS), "--markers",
+                 str(take_file)]) == 1
+    assert "--calibrate-from-start" in capsys.readouterr().err
