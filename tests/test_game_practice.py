@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from clonemotion.evaluate import evaluate_performance
+from clonemotion.evaluate import Advice, evaluate_performance
 from clonemotion.game import Session
 from clonemotion.game.practice import LEAD_IN_S, practice_plan
 from clonemotion.tracking.frame import MarkerFrame
@@ -21,7 +23,8 @@ def test_the_plan_is_the_labelled_stretch_of_the_top_advice_slow_then_full():
     plan = practice_plan(result, s.chart)
     assert [step.speed for step in plan] == [0.5, 1.0]
     assert plan[0].start_s <= top.time_s <= plan[0].end_s
-    assert plan[0].end_s - plan[0].start_s <= 8.0 + LEAD_IN_S + 1e-9 or "knee tap" in plan[0].title
+    assert plan[0].title == "Slowly: the knee tap"
+    assert (plan[0].start_s, plan[0].end_s) == (40.0 - LEAD_IN_S, 50.0)
 
 
 def test_a_stretch_with_a_label_is_named_by_it():
@@ -35,12 +38,12 @@ def test_a_stretch_with_a_label_is_named_by_it():
     assert plan[1].title.startswith("Now at full speed: ")
 
 
-def test_nothing_to_practise_after_a_clean_play():
+def test_nothing_to_practise_without_advice_on_the_dance():
     s = setup("first-steps")
     result = evaluate_performance(s.chart, *take(s, delay_s=0.02, noise_m=0.002))
-    assert not [item for item in result.advice if item.kind == "timing"]
-    if not result.advice:
-        assert practice_plan(result, s.chart) == ()
+    assert practice_plan(replace(result, advice=()), s.chart) == ()
+    tracker_only = Advice("tracker", "", 0.0, "", 0.0, "The tracker did not see you", 0.0)
+    assert practice_plan(replace(result, advice=(tracker_only,)), s.chart) == ()
 
 
 def test_a_half_speed_step_is_judged_in_music_time():
