@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -119,10 +120,11 @@ def test_the_replay_command_checks_the_play_and_writes_the_same_json_twice(recor
     subprocess.run([sys.executable, "-m", "clonemotion", "replay", "--play", str(folder),
                     "--folder", str(SONGS), "--json", str(tmp_path / "b.json")], check=True,
                    capture_output=True)
-    one, other = (json.loads((tmp_path / name).read_text()) for name in ("a.json", "b.json"))
-    one.pop("elapsed_s"), other.pop("elapsed_s")
-    assert one == other
-    assert one["song"] == "first-steps" and len(one["flashes"]) > 50
+    texts = [re.sub(r'"elapsed_s": [0-9.]+', "", (tmp_path / name).read_text())
+             for name in ("a.json", "b.json")]
+    assert texts[0] == texts[1]
+    document = json.loads((tmp_path / "a.json").read_text())
+    assert document["song"] == "first-steps" and len(document["flashes"]) > 50
 
 
 def test_a_play_of_a_changed_song_is_refused(recorded, tmp_path):
