@@ -198,6 +198,14 @@ def build_parser() -> argparse.ArgumentParser:
                         "songs.folder setting)")
     replay.set_defaults(handler=_replay)
 
+    plays = commands.add_parser("plays", help="the recorded plays: list them, or clear them")
+    plays_commands = plays.add_subparsers(dest="plays_command", metavar="ACTION", required=True)
+    plays_commands.add_parser("list", help="every recorded play, oldest first").set_defaults(
+        handler=_plays_list)
+    clear = plays_commands.add_parser("clear", help="delete every recorded play")
+    clear.add_argument("--yes", action="store_true", help="really delete them")
+    clear.set_defaults(handler=_plays_clear)
+
     record = commands.add_parser("record", help="record what the tracker delivers as a C3D "
                                  "file of the five markers")
     record.add_argument("--out", type=Path, required=True, help="the C3D file to write")
@@ -653,6 +661,32 @@ def _show_result(args: argparse.Namespace, song, session, frames: int, duration_
                     "elapsed_s": round(time.perf_counter() - started, 3)}
         write_atomic(args.json, json.dumps(document, indent=1) + "\n")
     return result
+
+
+def _plays_list(args: argparse.Namespace) -> int:
+    from clonemotion.game.playlog import list_plays
+
+    folder = args.settings.path("plays.folder")
+    plays = list_plays(folder)
+    if not plays:
+        print(f"no recorded plays in {folder}")
+    for path, about in plays:
+        shown = about.get("result", {})
+        print(f"{path.name}  {about.get('song', '?')}  score {shown.get('score', '?')} "
+              f"({shown.get('grade', '?')})")
+    return 0
+
+
+def _plays_clear(args: argparse.Namespace) -> int:
+    from clonemotion.game.playlog import clear_plays, list_plays
+
+    folder = args.settings.path("plays.folder")
+    if not args.yes:
+        print(f"{len(list_plays(folder))} recorded plays in {folder}; run `clonemotion plays "
+              "clear --yes` to delete them")
+        return 1
+    print(f"deleted {clear_plays(folder)} recorded plays from {folder}")
+    return 0
 
 
 def _record(args: argparse.Namespace) -> int:

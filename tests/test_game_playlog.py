@@ -175,3 +175,22 @@ def test_a_play_that_cannot_be_written_leaves_no_half_folder(tmp_path, monkeypat
     with pytest.raises(Exception, match="no space left"):
         write_play(tmp_path, s.song, play_setup, session, WHEN)
     assert list(Path(tmp_path).iterdir()) == []
+
+
+def test_the_operator_lists_and_clears_the_plays(tmp_path, monkeypatch, capsys):
+    s, play_setup, session = live_play()
+    plays = tmp_path / "plays"
+    write_play(plays, s.song, play_setup, session, WHEN)
+    (plays / ".20261216-000000-x.partial").mkdir()  # a crash's leftover
+    (plays / "notes.txt").write_text("the operator's own file")
+    config = tmp_path / "config.toml"
+    config.write_text(f'[plays]\nfolder = "{plays}"\n')
+    assert main(["--config", str(config), "plays", "list"]) == 0
+    listed = capsys.readouterr().out
+    assert "20261216-213005-first-steps  first-steps  score" in listed
+    assert ".partial" not in listed
+    assert main(["--config", str(config), "plays", "clear"]) == 1
+    assert "--yes" in capsys.readouterr().out
+    assert main(["--config", str(config), "plays", "clear", "--yes"]) == 0
+    assert "deleted 1 recorded plays" in capsys.readouterr().out
+    assert sorted(p.name for p in plays.iterdir()) == ["notes.txt"]

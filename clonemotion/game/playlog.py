@@ -175,6 +175,39 @@ def read_play(path: str | Path) -> RecordedPlay:
     return RecordedPlay(folder, setup, fingerprint, frames, shown)
 
 
+def list_plays(plays_folder: str | Path) -> list[tuple[Path, dict]]:
+    """The recorded plays in a folder, oldest first, with what each play.toml says (a folder
+    that is not a whole play — a crash's ``.partial`` — is not one)."""
+    found = []
+    folder = Path(plays_folder)
+    if not folder.is_dir():
+        return found
+    for candidate in sorted(folder.iterdir()):
+        if candidate.name.startswith(".") or not (candidate / PLAY_FILE).is_file():
+            continue
+        try:
+            found.append((candidate, tomllib.loads((candidate / PLAY_FILE).read_text("utf-8"))))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            found.append((candidate, {}))
+    return found
+
+
+def clear_plays(plays_folder: str | Path) -> int:
+    """Delete every recorded play (and any half-written one) in the folder; returns how many
+    plays went. Only folders that hold a play.toml, or are ``.partial``, are touched."""
+    removed = 0
+    folder = Path(plays_folder)
+    if not folder.is_dir():
+        return removed
+    for candidate in folder.iterdir():
+        partial = candidate.name.startswith(".") and candidate.name.endswith(".partial")
+        if candidate.is_dir() and not candidate.is_symlink() and (
+                partial or (candidate / PLAY_FILE).is_file()):
+            shutil.rmtree(candidate)
+            removed += 0 if partial else 1
+    return removed
+
+
 def replay_frames(session: Session, frames) -> Session:
     """Feed every frame to the session as fast as the CPU allows (the replay's only loop)."""
     for frame in frames:
