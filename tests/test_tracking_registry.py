@@ -34,9 +34,9 @@ def settings(text: str = ""):
 # --- choosing sources ------------------------------------------------------------------------
 
 def test_usb_is_built_from_the_settings_behind_the_labeling():
-    pytest.importorskip("clonemotion.tracking.labeling")
     config = settings("[tracker]\nusb_vendor_id = 0x1234\nusb_product_id = 0x4242\n"
-                      "usb_serial = 'CM-9'\nrate_hz = 200\n")
+                      "usb_serial = 'CM-9'\nrate_hz = 200\n[labeling]\nconfirm_frames = 7\n"
+                      "noise_mm = 5.0\n")
     source = registry.make_source(config)
     assert source.name == "usb (labelled)"
     inner = source.source
@@ -44,6 +44,8 @@ def test_usb_is_built_from_the_settings_behind_the_labeling():
     assert (inner.vendor_id, inner.product_id, inner.serial, inner.rate_hz) == (
         0x1234, 0x4242, "CM-9", 200)
     assert source.labeler.rate_hz == 200
+    assert source.labeler.options.confirm_frames == 7  # the [labeling] settings reach it
+    assert source.labeler.options.noise_m == pytest.approx(0.005)
 
 
 def test_natnet_is_built_from_the_settings():
@@ -126,7 +128,6 @@ def drain(source, count: int, timeout_s: float = 3.0) -> list:
 
 
 def test_point_clouds_from_the_usb_tracker_come_out_labelled_and_registered():
-    pytest.importorskip("clonemotion.tracking.labeling")
     rng = np.random.default_rng(3)
     tracker = FakeTracker(product_id=0x4242)
     for sequence in range(20):
@@ -155,7 +156,6 @@ def test_point_clouds_from_the_usb_tracker_come_out_labelled_and_registered():
 
 
 def test_frames_with_marker_ids_pass_the_labeling_unchanged():
-    pytest.importorskip("clonemotion.tracking.labeling")
     tracker = FakeTracker(product_id=0x4242)
     tracker.feed(usbproto.encode_report(ReportType.POINTS_F32_MM, 0, 0,
                                         points_mm=STANDING_MM[[4, 0]], marker_ids=[4, 0]))

@@ -56,7 +56,7 @@ def make_source(config, name: str | None = None, *, motion=None, backend=None,
                                   rate_hz=config["tracker.rate_hz"], registration=registration,
                                   backend=backend, clock=clock)
         return labeled(source, config["tracker.rate_hz"] or DEFAULT_LABELING_RATE_HZ,
-                       seed_pose_m)
+                       seed_pose_m, config)
     if name == "natnet":
         from clonemotion.tracking.natnet import NatNetSource
 
@@ -87,14 +87,13 @@ def open_source(config, name: str | None = None, **options) -> Any:
     return source
 
 
-def labeled(source, rate_hz: float, seed_pose_m: np.ndarray | None = None):
-    """``source`` behind the labeling, which turns its point clouds into marker frames."""
-    try:
-        from clonemotion.tracking.labeling import LabeledSource, Labeler
-    except ImportError:
-        raise TrackerError(f"the {source.name} source needs the labeling, which is not "
-                           "available in this installation") from None
-    return LabeledSource(source, Labeler(float(rate_hz), seed=seed_pose_m))
+def labeled(source, rate_hz: float, seed_pose_m: np.ndarray | None = None, config=None):
+    """``source`` behind the labeling, which turns its point clouds into marker frames; the
+    ``[labeling]`` settings of ``config`` tune it."""
+    from clonemotion.tracking.labeling import LabeledSource, Labeler, LabelingOptions
+
+    options = LabelingOptions.from_config(config) if config is not None else None
+    return LabeledSource(source, Labeler(float(rate_hz), seed=seed_pose_m, options=options))
 
 
 def _replay(config, clock: Callable[[], float]):
