@@ -78,3 +78,17 @@ class CalibrationError(CloneMotionError):
 
 class EvaluationError(CloneMotionError):
     """A performance cannot be judged as asked (no overlap with the song, wrong shapes)."""
+
+
+class StoreError(CloneMotionError):
+    """The cabinet's database (coins, credits, plays, high scores) cannot be used: names the
+    file, what is wrong and what to do."""
+
+    def __init__(self, path: str | Path | None, problem: str, *, hint: str | None = None) -> None:
+        self.path = None if path is None else str(path)
+        self.problem = problem
+        self.hint = hint
+        message = f"{self.path}: {problem}" if self.path else problem
+        if hint:
+            message = f"{message} ({hint})"
+        super().__init__(message)
