@@ -139,7 +139,38 @@ SETTINGS: tuple[Setting, ...] = (
             _between(0.0, 1.0)),
     Setting("evaluation", "max_advice", int, 3,
             "Most pieces of advice shown after a song.", _between(0, 10)),
+    Setting("cabinet", "coin_mode", str, "home",
+            "home (free play, no credit shown), free (free play, FREE PLAY shown) or pay (a "
+            "credit starts a game). Coins are counted in the bookkeeping in every mode; only "
+            "pay turns them into credits.", _one_of("home", "free", "pay")),
+    Setting("cabinet", "coins_per_credit", int, 1,
+            "Coins that make one credit (pay mode).", _between(1, 16)),
+    Setting("cabinet", "songs_per_credit", int, 3,
+            "Stages a game gives (a long song takes 2, a longer one 3).", _between(1, 5)),
+    Setting("cabinet", "max_credits", int, 20,
+            "Most credits the cabinet holds; a coin beyond them is counted in the bookkeeping "
+            "but buys nothing.", _between(20, 100)),
+    Setting("cabinet", "event_mode", bool, False,
+            "Unlimited stages: a game lasts until the player leaves (pay mode still takes a "
+            "credit to start)."),
+    Setting("cabinet", "long_song_s", float, 150.0,
+            "A song at least this many seconds long costs 2 stages.", _between(30.0, 3600.0)),
+    Setting("cabinet", "longer_song_s", float, 300.0,
+            "A song at least this many seconds long costs 3 stages (more than long_song_s).",
+            _between(30.0, 3600.0)),
+    Setting("cabinet", "service_pin", str, "",
+            "PIN the operator menu asks for after the service key: empty for none, or 4 to 8 "
+            "digits.", lambda value: _pin_check(value)),
+    Setting("cabinet", "database", str, "cabinet.sqlite",
+            "SQLite file of coins, credits, plays, high scores and bookkeeping; a relative "
+            "path is taken from the folder of this settings file. Keep it on a local disk."),
 )
+
+
+def _pin_check(value: str) -> str | None:
+    if value == "" or (4 <= len(value) <= 8 and value.isascii() and value.isdigit()):
+        return None
+    return "must be empty (no PIN) or 4 to 8 digits"
 
 
 def _ipv4_check(value: str, *, multicast: bool, empty: bool) -> str | None:
