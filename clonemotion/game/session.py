@@ -36,6 +36,7 @@ from clonemotion.evaluate import (
 )
 from clonemotion.evaluate.score import Curves
 from clonemotion.kinematics.markers import MARKER_WORDS, MARKERS
+from clonemotion.motion import Motion
 from clonemotion.retarget import retarget
 from clonemotion.songs import Song
 from clonemotion.songs.derived import reference_motion, song_contacts
@@ -75,13 +76,19 @@ class SessionEvent:
     key_index: int = -1
 
 
-def prepare_chart(song: Song, calibration: BodyCalibration) -> Chart:
-    """The song's chart for this player: the dance retargeted onto their body, with their
+def prepare_play(song: Song, calibration: BodyCalibration) -> tuple[Motion, Chart]:
+    """The song's dance retargeted onto this player's body, and its chart with the player's
     markers where they wear them."""
     reference = reference_motion(song)
     motion = retarget(reference, calibration.body, song_contacts(song, reference)).motion
     markers = place_markers(motion.skeleton, motion.positions_m, calibration.offsets)
-    return build_chart(motion, offset_s=song.offset_s, labels=song.labels, markers_m=markers)
+    chart = build_chart(motion, offset_s=song.offset_s, labels=song.labels, markers_m=markers)
+    return motion, chart
+
+
+def prepare_chart(song: Song, calibration: BodyCalibration) -> Chart:
+    """The song's chart for this player (see :func:`prepare_play`)."""
+    return prepare_play(song, calibration)[1]
 
 
 def _as_recorded(value: np.ndarray | float) -> np.ndarray:
