@@ -164,6 +164,9 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("cabinet", "database", str, "cabinet.sqlite",
             "SQLite file of coins, credits, plays, high scores and bookkeeping; a relative "
             "path is taken from the folder of this settings file. Keep it on a local disk."),
+    Setting("cabinet", "attract_sound_every", int, 1,
+            "Play sound in the attract loop every this many rounds of it: 0 never, 1 always, "
+            "2 to 5 every second to fifth round.", _between(0, 5)),
 )
 
 
