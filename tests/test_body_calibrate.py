@@ -9,7 +9,14 @@ import numpy as np
 import pytest
 
 from benchmarks.body import tennis_take
-from clonemotion.body import PLACEMENTS, calibrate, calibration_pose
+from clonemotion.body import (
+    PLACEMENTS,
+    POSTURES,
+    Posture,
+    calibrate,
+    calibration_pose,
+    proportioned_body,
+)
 from clonemotion.errors import CalibrationError
 from clonemotion.kinematics import Body
 
@@ -55,7 +62,8 @@ def test_a_held_pose_gives_the_body_its_markers_measure(elevation_deg):
 
 
 def test_marker_offsets_of_the_placement_are_taken_off_and_the_foot_height_measured():
-    truth = Body.from_stature(1.85)
+    # Worn markers: a real body, in joint-centre proportions and with a real posture.
+    truth = proportioned_body(1.85, joint_centres=True)
     offsets = dataclasses.replace(PLACEMENTS["plug-in-gait"].scaled(1.85 / 1.72),
                                   foot_up_m=-0.02)
     _, markers = calibration_pose(truth, offsets=offsets)
@@ -64,6 +72,9 @@ def test_marker_offsets_of_the_placement_are_taken_off_and_the_foot_height_measu
     assert max(_segment_errors(calibration.body, truth).values()) < 0.01
     assert calibration.offsets.foot_up_m == pytest.approx(-0.02, abs=0.003)
     assert calibration.offsets.hand_along_m == pytest.approx(offsets.hand_along_m, rel=0.01)
+    expected = POSTURES["plug-in-gait"].scaled(calibration.stature_m / 1.72)
+    assert calibration.posture == expected and expected.pelvis_forward_m > 0.05
+    assert calibrate(*_hold(calibration_pose(truth)[1])).posture == Posture()
     # The same markers read as if on the joints make a taller player with longer arms.
     naive = calibrate(t_s, held)
     assert naive.stature_m > truth.stature_m + 0.05
@@ -156,9 +167,13 @@ def test_the_real_tennis_player_standing_is_refused_then_measured_standing(corpu
     calibration = calibrate(t_s, markers, placement="plug-in-gait", standing=True)
     assert 1.6 < calibration.stature_m < 1.8
     assert calibration.confidence <= 0.5 and any("standing" in n for n in calibration.notes)
-    # Segments the markers measure: within 5 % where the markers sit near the joints.
-    for segment in ("upper_arm_m", "shin_m", "shoulder_width_m"):
-        measured = take["measured"][segment]
+    # Segments between the joint centres the markers give: within 5 % (measured 1.8 % to
+    # 3.9 %). The shoulder width is the game's (acromion to acromion): within 5 % of the
+    # shoulder markers.
+    for segment in ("upper_arm_m", "forearm_m", "thigh_m", "shin_m", "hip_width_m"):
+        measured = take["measured_centres"][segment]
         assert getattr(calibration.body, segment) == pytest.approx(measured, rel=0.05), segment
+    assert calibration.body.shoulder_width_m == pytest.approx(
+        take["measured"]["shoulder_width_m"], rel=0.05)
     # The player faces +Z in this take: the facing says so.
     assert abs(abs(calibration.facing_rad) - math.pi) < math.radians(25)

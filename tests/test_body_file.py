@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from clonemotion.body import MarkerOffsets, calibrate, calibration_pose
+from clonemotion.body import MarkerOffsets, Posture, calibrate, calibration_pose
 from clonemotion.body.bodyfile import read_body, read_body_file, write_body_file
 from clonemotion.cli import main
 from clonemotion.errors import ConfigError, FileWriteError
@@ -45,6 +45,25 @@ def test_a_calibration_file_reads_back_as_written(tmp_path):
     assert again.origin_m == pytest.approx(calibration.origin_m, abs=1e-6)
     assert again.notes == calibration.notes
     assert read_body(path) == again.body
+
+
+def test_a_real_players_posture_is_kept_and_an_older_file_stands_as_the_game_skeleton(
+        tmp_path):
+    posture = Posture(pelvis_forward_m=0.051, shoulder_protraction_rad=0.4, joint_centres=True)
+    calibration = dataclasses.replace(_calibration(), posture=posture)
+    path = tmp_path / "player.toml"
+    write_body_file(path, calibration)
+    assert read_body_file(path).posture == posture
+    # A calibration file written before postures existed: the game skeleton's posture.
+    text = path.read_text()
+    path.write_text(text[:text.index("[posture]")])
+    assert read_body_file(path).posture == Posture()
+    path.write_text(text.replace("joint_centres = true", "joint_centres = 1"))
+    with pytest.raises(ConfigError, match="joint_centres must be true or false"):
+        read_body_file(path)
+    path.write_text(text.replace("shoulder_protraction_rad = 0.4", "shoulder_protraction_rad = 3"))
+    with pytest.raises(ConfigError, match="posture shoulder_protraction"):
+        read_body_file(path)
 
 
 def test_a_plain_body_file_is_still_read_as_markers_on_the_joints(tmp_path):

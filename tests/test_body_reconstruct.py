@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,8 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from benchmarks.body import TRUTH_JOINTS, _body_of, tennis_take
-from clonemotion.body import calibrate, calibration_of_body, calibration_pose
+from benchmarks.body import TRUTH_JOINTS, _body_of, take_errors, tennis_take
+from clonemotion.body import POSTURES, Posture, calibrate, calibration_of_body, calibration_pose
 from clonemotion.body.reconstruct import (
     HELD,
     JOINT_ANGLES,
@@ -63,15 +64,38 @@ def test_the_calibration_pose_reconstructs_itself():
     assert np.all(poses.confidence == SEEN)
 
 
+def test_a_real_bodys_posture_puts_pelvis_and_shoulders_ahead_of_the_trunk_line():
+    body = Body.from_stature(1.78)
+    facing = -0.7
+    _, markers = calibration_pose(body, facing_rad=facing)
+    plain = calibrate(np.arange(100) / 50, np.tile(markers, (100, 1, 1)))
+    posture = Posture(pelvis_forward_m=0.05, shoulder_protraction_rad=0.4)
+    real = dataclasses.replace(plain, posture=posture)
+    still = np.tile(markers, (3, 1, 1))
+    before = reconstruct(plain, np.arange(3) / 60, still).positions_m[-1]
+    after = reconstruct(real, np.arange(3) / 60, still).positions_m[-1]
+    forward = plain.forward
+    # Standing over its feet, the pelvis stands its posture's offset ahead of the head joint.
+    moved = after[J["pelvis"]] - before[J["pelvis"]]
+    assert moved @ forward == pytest.approx(0.05, abs=2e-3)
+    assert np.linalg.norm(moved - (moved @ forward) * forward) < 0.01
+    for side in ("left", "right"):
+        shoulder = after[J[f"{side}_shoulder"]] - after[J["chest"]]
+        assert np.linalg.norm(shoulder) == pytest.approx(body.shoulder_width_m / 2)
+        assert shoulder @ forward == pytest.approx(body.shoulder_width_m / 2 * math.sin(0.4),
+                                                   abs=0.01)
+
+
 @pytest.mark.parametrize("song_id", SONGS)
 def test_a_songs_own_markers_give_its_pose_back(song_id):
     motion, markers = _song(song_id)
     poses = reconstruct(_calibration_of_dancer(motion), motion.times_s, markers)
     error_m = np.linalg.norm(poses.positions_m - motion.positions_m, axis=2)
-    # Measured 1.5, 2.7 and 2.8 cm over all 22 joints, 2.0, 3.9 and 3.9 cm over the pelvis,
-    # shoulders, elbows and knees (the issue's goal: 4 cm).
-    assert error_m.mean() < 0.03
-    assert error_m[:, [J[name] for name in TRUTH_JOINTS]].mean() < 0.04
+    # Measured 1.7, 3.4 and 3.4 cm over all 22 joints (the issue's goal: 4 cm); 2.3, 5.2 and
+    # 4.7 cm over the pelvis, shoulders, elbows and knees (the pelvis model fitted to a real
+    # player costs these synthetic dancers about a centimetre there).
+    assert error_m.mean() < 0.036
+    assert error_m[:, [J[name] for name in TRUTH_JOINTS]].mean() < 0.055
     assert error_m[:, J["head"]].mean() < 0.01  # the marker joints are on their markers
     # Wrists and ankles sit on their markers, except a hand the estimated shoulder cannot
     # reach: the arm then points at it.
@@ -83,18 +107,43 @@ def test_the_real_tennis_serve_is_reconstructed_within_what_was_measured(corpus)
     take = tennis_take(corpus)
     if take is None:
         pytest.skip("the corpus lacks c3d/kinematics_tennis_serve.c3d")
-    calibration = calibrate(take["t_s"], take["markers"], placement="plug-in-gait",
-                            start_s=0.0, standing=True)
-    poses = reconstruct(calibration, take["t_s"], take["markers"])
-    errors = [np.linalg.norm(poses.positions_m[:, J[name]] - take["truth"][name], axis=1).mean()
-              for name in TRUTH_JOINTS]
-    # Measured 11.0 cm against skin markers (the issue's goal is 8 cm; a simple analytic
-    # solver measured 12.4): this guards what was reached.
-    assert np.mean(errors) < 0.115
-    assert max(errors) < 0.17
+    # Against joint centres: measured 7.7 cm (7.9 on the first half the constants were fitted
+    # on, 7.4 on the second; the issue's goal is 8 cm), no joint over 8.8 cm.
+    errors = take_errors(take, "centres")
+    assert np.mean(list(errors.values())) < 0.08
+    assert max(errors.values()) < 0.095
+    second_half = take_errors(take, "centres", slice(len(take["t_s"]) // 2, None))
+    assert np.mean(list(second_half.values())) < 0.08
+    # Against the skin markers themselves (the pelvis markers 9 cm above the hip joints):
+    # measured 9.1 cm.
+    assert np.mean(list(take_errors(take, "truth").values())) < 0.095
 
 
-def test_batch_and_live_paths_give_the_same_poses(first_steps):
+def test_joint_centres_of_the_tennis_take_sit_where_anatomy_has_them(corpus):
+    take = tennis_take(corpus)
+    if take is None:
+        pytest.skip("the corpus lacks c3d/kinematics_tennis_serve.c3d")
+    skin, centres = take["truth"], take["centres"]
+    # The hip joint centres' midpoint 6 to 12 cm below the ASIS/PSIS centroid; the knee and
+    # elbow centres half a joint width (plus the marker) inside their lateral markers; the
+    # shoulder centres a few centimetres below the acromion markers.
+    drop_m = np.median(skin["pelvis"][:, 1] - centres["pelvis"][:, 1])
+    assert 0.06 < drop_m < 0.12
+    for side in ("left", "right"):
+        knee = np.linalg.norm(skin[f"{side}_knee"] - centres[f"{side}_knee"], axis=1)
+        assert np.allclose(knee, 0.057)
+        below_m = np.median(skin[f"{side}_shoulder"][:, 1] - centres[f"{side}_shoulder"][:, 1])
+        assert 0.02 < below_m < 0.09
+        inward = centres[f"{side}_knee"] - skin[f"{side}_knee"]
+        other = "right" if side == "left" else "left"
+        toward = skin[f"{other}_knee"] - skin[f"{side}_knee"]
+        assert np.median(np.einsum("fi,fi->f", inward, toward)) > 0  # medial, not lateral
+    assert 0.15 < np.median(np.linalg.norm(centres["left_shoulder"] - centres["right_shoulder"],
+                                           axis=1)) * 0.5 < 0.2
+
+
+@pytest.mark.parametrize("posture", ["joints", "plug-in-gait"])
+def test_batch_and_live_paths_give_the_same_poses(first_steps, posture):
     motion, markers = first_steps
     frames = slice(0, 400)
     t_s, positions = motion.times_s[frames], markers[frames].copy()
@@ -103,7 +152,8 @@ def test_batch_and_live_paths_give_the_same_poses(first_steps):
     visible[:10, 1] = False  # never seen at first: the calibration pose stands in
     estimated = visible & (rng.random(visible.shape) > 0.9)
     positions[~visible] = np.nan
-    calibration = _calibration_of_dancer(motion)
+    calibration = dataclasses.replace(_calibration_of_dancer(motion),
+                                      posture=POSTURES[posture])
     batch = reconstruct(calibration, t_s, positions, visible, estimated)
     live = _live(calibration, t_s, positions, visible, estimated)
     live_positions = np.stack([pose.positions_m for pose in live])

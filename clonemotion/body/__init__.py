@@ -4,18 +4,24 @@ full pose reconstructed every frame (see :mod:`clonemotion.body.calibrate` and
 
 from clonemotion.body.calibrate import (
     PLACEMENTS,
+    POSTURES,
     BodyCalibration,
     MarkerOffsets,
+    Posture,
     calibrate,
     calibration_of_body,
     calibration_pose,
+    proportioned_body,
 )
 
 __all__ = [
     "PLACEMENTS",
+    "POSTURES",
     "BodyCalibration",
     "MarkerOffsets",
+    "Posture",
     "calibrate",
     "calibration_of_body",
     "calibration_pose",
+    "proportioned_body",
 ]

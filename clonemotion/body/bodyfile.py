@@ -5,7 +5,9 @@ Two kinds are read. A **plain body file** gives exactly the fields of
 A **calibration file**, written by ``clonemotion calibrate body``, holds the same lengths under
 ``[body]``, the marker offsets under ``[markers]`` (metres; see
 :class:`~clonemotion.body.calibrate.MarkerOffsets`) and ``[calibration]`` with ``facing_deg``
-(yaw about +Y from the game's -Z), ``confidence`` (0 to 1), ``origin_m`` and the ``notes``.
+(yaw about +Y from the game's -Z), ``confidence`` (0 to 1), ``origin_m`` and the ``notes``,
+and ``[posture]`` (see :class:`~clonemotion.body.calibrate.Posture`; a file without it has the
+game skeleton's posture).
 Either way the result is a :class:`~clonemotion.body.calibrate.BodyCalibration`; a plain file
 gives markers on the joints, facing -Z and full confidence.
 
@@ -24,13 +26,19 @@ from pathlib import Path
 import tomlkit
 
 from clonemotion.atomicfile import write_atomic
-from clonemotion.body.calibrate import BodyCalibration, MarkerOffsets, calibration_of_body
+from clonemotion.body.calibrate import (
+    BodyCalibration,
+    MarkerOffsets,
+    Posture,
+    calibration_of_body,
+)
 from clonemotion.errors import BodyError, CalibrationError, ConfigError
 from clonemotion.kinematics.body import Body
 
 BODY_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Body))
 OFFSET_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(MarkerOffsets))
 CALIBRATION_FIELDS: tuple[str, ...] = ("facing_deg", "confidence", "origin_m", "notes")
+POSTURE_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Posture))
 
 
 def _exact(path: Path, table: dict, names: tuple[str, ...], where: str,
@@ -81,8 +89,8 @@ def parse_body_text(text: str, path: Path) -> BodyCalibration:
         if "body" not in document:
             lengths = _exact(path, document, BODY_FIELDS, "a body file")
             return calibration_of_body(_body(path, lengths, "a body file"))
-        _exact(path, document, ("body", "markers", "calibration"), "a calibration file",
-               required=False)
+        _exact(path, document, ("body", "markers", "calibration", "posture"),
+               "a calibration file", required=False)
         body = _body(path, _exact(path, document["body"], BODY_FIELDS, "[body]"), "[body]")
         offsets_table = _exact(path, document.get("markers", {}), OFFSET_FIELDS, "[markers]",
                                required=False)
@@ -98,8 +106,19 @@ def parse_body_text(text: str, path: Path) -> BodyCalibration:
         notes = about.get("notes", [])
         if not isinstance(notes, list) or not all(isinstance(n, str) for n in notes):
             raise ConfigError(f"{path}: [calibration] notes must be a list of strings")
+        posture_table = _exact(path, document.get("posture", {}), POSTURE_FIELDS, "[posture]",
+                               required=False)
+        joint_centres = posture_table.get("joint_centres", False)
+        if not isinstance(joint_centres, bool):
+            raise ConfigError(f"{path}: [posture] joint_centres must be true or false")
+        posture = Posture(
+            pelvis_forward_m=_number(path, "[posture] pelvis_forward_m",
+                                     posture_table.get("pelvis_forward_m", 0.0)),
+            shoulder_protraction_rad=_number(path, "[posture] shoulder_protraction_rad",
+                                             posture_table.get("shoulder_protraction_rad", 0.0)),
+            joint_centres=joint_centres)
         return BodyCalibration(
-            body=body, offsets=offsets, facing_rad=math.radians(facing_deg),
+            body=body, offsets=offsets, posture=posture, facing_rad=math.radians(facing_deg),
             confidence=confidence, notes=tuple(notes),
             origin_m=tuple(_number(path, "[calibration] origin_m", v) for v in origin))
     except CalibrationError as error:
@@ -144,6 +163,13 @@ def body_file_text(calibration: BodyCalibration) -> str:
                               f"{calibration.arm_span_m:.3f} m, leg length "
                               f"{calibration.leg_length_m:.3f} m"))
     document.add("calibration", about)
+    posture = tomlkit.table()
+    posture.add(tomlkit.comment("how the joints stand on the line from the pelvis to the head"))
+    posture.add("pelvis_forward_m", round(float(calibration.posture.pelvis_forward_m), 6))
+    posture.add("shoulder_protraction_rad",
+                round(float(calibration.posture.shoulder_protraction_rad), 6))
+    posture.add("joint_centres", bool(calibration.posture.joint_centres))
+    document.add("posture", posture)
     return tomlkit.dumps(document)
 
 

@@ -15,6 +15,19 @@ still for about two seconds. From the median of the five markers over the hold:
 - **legs, trunk and widths** follow the stature's proportions: five markers in one pose cannot
   see the hips or the knees. Leg length is reported as it follows.
 
+**Proportions and posture** (:class:`Posture`) depend on what the markers stand for. Markers
+made from a game-skeleton motion (placement ``joints``) come with the game's own proportions
+(:data:`~clonemotion.kinematics.body.RATIOS`, after Drillis & Contini, whose landmarks are on
+the surface: the hip at the greater trochanter, the shoulder at the acromion) and the game
+skeleton's posture (pelvis under the head, shoulders level with the chest). A real player's
+game skeleton stands for the *joint centres*, so worn markers (``plug-in-gait``) use
+joint-centre anthropometry (de Leva 1996, Table 1, men and women averaged): the hip joint
+centres 0.49 of the stature below the vertex, shoulder to wrist 0.314 of the stature split
+0.511 : 0.489 between upper arm and forearm; and the standing posture of a real body, whose
+hip joint centres stand in front of the skull base and whose glenohumeral joints lie in front
+of the spine (these two were measured on the first half of the corpus tennis serve, see
+``benchmarks/body.py``).
+
 Marker → joint offsets (:class:`MarkerOffsets`) say where a marker sits relative to the joint
 it stands for. The head and foot offsets are kept in the **body frame** (the player's heading:
 up, forward, outward), because five points give no orientation for the head or the feet, while
@@ -108,17 +121,61 @@ _PLACEMENT_STATURE_M = 1.72
 
 
 @dataclass(frozen=True)
+class Posture:
+    """How a body's joints stand relative to the line from the pelvis to the head joint.
+
+    ``pelvis_forward_m``: how far the pelvis (the hip joint centres' midpoint) stands in front of
+    the head joint when the player stands upright; ``shoulder_protraction_rad``: how far each
+    shoulder bone turns forward from the shoulder line (the glenohumeral joints lie in front of
+    the spine); ``joint_centres``: the segments follow joint-centre proportions (see the module
+    docstring) rather than the game's ratios.
+    """
+
+    pelvis_forward_m: float = 0.0
+    shoulder_protraction_rad: float = 0.0
+    joint_centres: bool = False
+
+    def __post_init__(self) -> None:
+        for name, limit in (("pelvis_forward_m", 0.3), ("shoulder_protraction_rad", 1.0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value) or abs(value) > limit:
+                raise CalibrationError(f"posture {name.removesuffix('_m')} of {value!r} is not "
+                                       f"a person's; it is under {limit:g}")
+
+    def scaled(self, factor: float) -> Posture:
+        return Posture(pelvis_forward_m=float(self.pelvis_forward_m * factor),
+                       shoulder_protraction_rad=self.shoulder_protraction_rad,
+                       joint_centres=self.joint_centres)
+
+
+# The posture that goes with each placement, for a 1.72 m player (scaled to the stature).
+POSTURES: Mapping[str, Posture] = {
+    "joints": Posture(),
+    "plug-in-gait": Posture(pelvis_forward_m=0.053, shoulder_protraction_rad=0.40,
+                            joint_centres=True),
+}
+# Joint-centre proportions (de Leva 1996, Table 1; men and women averaged), fractions of the
+# stature: vertex to the hip joint centres' midpoint, shoulder to wrist joint centre, and the
+# upper arm's share of it.
+JOINT_CENTRE_PELVIS_BELOW_VERTEX = 0.49
+JOINT_CENTRE_ARM = 0.314
+JOINT_CENTRE_UPPER_ARM_SHARE = 0.511
+
+
+@dataclass(frozen=True)
 class BodyCalibration:
     """A player's body, where the markers sit on it, the way they faced, and how sure it is.
 
     ``confidence`` is 1 for a steady, fully seen hold of a clean T-pose and falls toward 0 with
     shaking, lost markers and left/right disagreement; ``notes`` say why in the player's words.
     ``origin_m`` is the point between the ankles during the hold (the reconstruction's guess for
-    markers it has never seen).
+    markers it has never seen); ``posture`` how the joints stand on the trunk line.
     """
 
     body: Body
     offsets: MarkerOffsets = field(default_factory=MarkerOffsets)
+    posture: Posture = field(default_factory=Posture)
     facing_rad: float = 0.0
     confidence: float = 1.0
     notes: tuple[str, ...] = ()
@@ -199,8 +256,9 @@ def calibrate(t_s: np.ndarray, positions_m: np.ndarray, visible: np.ndarray | No
               hold_s: float = HOLD_S, standing: bool = False) -> BodyCalibration:
     """The body of a player holding a calibration pose (see the module docstring).
 
-    ``placement`` names where the markers are worn (:data:`PLACEMENTS`) or gives the offsets of
-    a 1.72 m player; they are scaled to the measured stature. ``standing=True`` accepts a
+    ``placement`` names where the markers are worn (:data:`PLACEMENTS`, with the posture of
+    :data:`POSTURES`) or gives the offsets of a 1.72 m player (game-skeleton posture); they are
+    scaled to the measured stature. ``standing=True`` accepts a
     player standing with the arms down (a recording that has no T-pose, a player who cannot
     raise the arms): the arms then follow the stature's proportions, unmeasured, and the
     confidence is halved.
@@ -220,9 +278,9 @@ def calibrate(t_s: np.ndarray, positions_m: np.ndarray, visible: np.ndarray | No
         if placement not in PLACEMENTS:
             raise CalibrationError(f"no marker placement {placement!r}; the placements are "
                                    f"{', '.join(PLACEMENTS)}")
-        offsets = PLACEMENTS[placement]
+        offsets, posture = PLACEMENTS[placement], POSTURES[placement]
     else:
-        offsets = placement
+        offsets, posture = placement, Posture()
     chosen = hold_window(t, positions, seen, start_s=start_s, hold_s=hold_s)
     hold, hold_seen = positions[chosen], seen[chosen]
     share = hold_seen.mean(axis=0)
@@ -234,12 +292,12 @@ def calibrate(t_s: np.ndarray, positions_m: np.ndarray, visible: np.ndarray | No
         median = np.nanmedian(np.where(hold_seen[..., None], hold, np.nan), axis=0)
         distance = np.linalg.norm(hold - median, axis=2)
         spread = np.nanpercentile(np.where(hold_seen, distance, np.nan), 90, axis=0)
-    return _calibrate_median(median, spread, share, offsets, standing, measure_feet)
+    return _calibrate_median(median, spread, share, offsets, posture, standing, measure_feet)
 
 
 def _calibrate_median(median: np.ndarray, spread_m: np.ndarray, share: np.ndarray,
-                      placement: MarkerOffsets, standing: bool, measure_feet: bool
-                      ) -> BodyCalibration:
+                      placement: MarkerOffsets, posture: Posture, standing: bool,
+                      measure_feet: bool) -> BodyCalibration:
     head = median[HEAD]
     hands = median[[LEFT_HAND, RIGHT_HAND]]
     feet = median[[LEFT_FOOT, RIGHT_FOOT]]
@@ -276,8 +334,9 @@ def _calibrate_median(median: np.ndarray, spread_m: np.ndarray, share: np.ndarra
     arm_vectors = hands - shoulders
     arm_reach = np.linalg.norm(arm_vectors, axis=1)
     lateral = np.einsum("si,si->s", arm_vectors, outward)
+    arm_ratio = JOINT_CENTRE_ARM if posture.joint_centres else _ARM
     if standing:
-        arms_m = np.full(2, _ARM * stature_m)
+        arms_m = np.full(2, arm_ratio * stature_m)
     elif np.any(lateral < 0.5 * arm_reach):
         raise CalibrationError("raise both arms to the sides, not in front of you")
     elevation = np.arccos(np.clip(-arm_vectors[:, 1] / np.maximum(arm_reach, 1e-9), -1, 1))
@@ -295,11 +354,8 @@ def _calibrate_median(median: np.ndarray, spread_m: np.ndarray, share: np.ndarra
         head_up_m=offsets.head_up_m, head_forward_m=offsets.head_forward_m,
         hand_along_m=offsets.hand_along_m, foot_up_m=float(np.clip(foot_up_m, -0.25, 0.25)),
         foot_forward_m=offsets.foot_forward_m, foot_out_m=offsets.foot_out_m)
-    lengths = {name: ratio * stature_m for name, ratio in RATIOS.items()}
-    lengths["upper_arm_m"] = arm_m * RATIOS["upper_arm_m"] / _ARM
-    lengths["forearm_m"] = arm_m * RATIOS["forearm_m"] / _ARM
     try:
-        body = Body(**lengths)
+        body = proportioned_body(stature_m, arm_m, joint_centres=posture.joint_centres)
     except BodyError as error:
         raise CalibrationError(f"the calibration pose gives an impossible body ({error}): "
                                "stand straight, feet on the floor, both arms out to the "
@@ -324,8 +380,31 @@ def _calibrate_median(median: np.ndarray, spread_m: np.ndarray, share: np.ndarra
         notes.append("arms not measured (standing pose): they follow your height")
     origin = feet.mean(axis=0) - np.array([0.0, float(feet[:, 1].mean()), 0.0])
     return BodyCalibration(body=body, offsets=offsets, facing_rad=facing_rad,
+                           posture=posture.scaled(stature_m * scale_per_m),
                            confidence=confidence, notes=tuple(notes),
                            origin_m=tuple(float(v) for v in origin))
+
+
+def proportioned_body(stature_m: float, arm_m: float | None = None, *,
+                      joint_centres: bool = False) -> Body:
+    """The body of a stature by the proportions the calibration assumes (the game's ratios, or
+    joint-centre proportions; see the module docstring), with a shoulder-to-wrist length
+    ``arm_m`` when it was measured. Raises BodyError for a stature no player has."""
+    lengths = {name: ratio * stature_m for name, ratio in RATIOS.items()}
+    if arm_m is None:
+        arm_m = (JOINT_CENTRE_ARM if joint_centres else _ARM) * stature_m
+    upper_share = JOINT_CENTRE_UPPER_ARM_SHARE if joint_centres \
+        else RATIOS["upper_arm_m"] / _ARM
+    lengths["upper_arm_m"] = arm_m * upper_share
+    lengths["forearm_m"] = arm_m * (1.0 - upper_share)
+    if joint_centres:  # the hips lower: a longer trunk over shorter legs
+        above_m = lengths["head_top_m"] + lengths["head_m"] + lengths["neck_m"]
+        lengths["spine_m"] = JOINT_CENTRE_PELVIS_BELOW_VERTEX * stature_m - above_m
+        legs_m = (1.0 - JOINT_CENTRE_PELVIS_BELOW_VERTEX - _ANKLE) * stature_m
+        thigh_share = RATIOS["thigh_m"] / (RATIOS["thigh_m"] + RATIOS["shin_m"])
+        lengths["thigh_m"] = legs_m * thigh_share
+        lengths["shin_m"] = legs_m * (1.0 - thigh_share)
+    return Body(**lengths)
 
 
 def calibration_of_body(body: Body, *, facing_rad: float = 0.0,

@@ -13,25 +13,27 @@ The stages, per frame:
    where the calibration pose had it), and everything that hangs on it gets a low confidence.
    Nothing NaN goes further.
 2. **Heading.** The body's right axis is the horizontal sum of the feet line, the hands line
-   (half weight) and the calibrated facing (a small prior), smoothed by an exponential filter
+   (``HANDS_IN_HEADING`` of its weight) and the calibrated facing (a prior of weight
+   ``FACING_PRIOR``, as if the feet were that many metres apart along it: a tennis serve
+   stands side-on, a dancer faces the screen), smoothed by an exponential filter
    whose lag is at most one frame (``SMOOTHING`` is the new frame's weight; the lag at low
    frequencies is ``(1 - a) / a`` frames). Forward is ``up x right``.
 3. **Joints of the markers.** Head joint and ankles are the markers less their calibrated
    offsets (body frame); a hand marker stays a target at ``hand_along_m`` beyond the wrist.
 4. **Root and trunk.** The pelvis is one straight trunk (spine + neck + head) from the head
-   joint. Two guesses are averaged (``PELVIS_OVER_SUPPORT``): a trunk leaning toward the
-   supporting foot (the lower one; forward when the head is over it) from a pelvis whose height
-   lies ``LEG_STRAIGHTNESS`` of the way from "upright trunk over bent knees" to "standing leg
-   straight"; and a pelvis straight over the supporting foot. It is then lowered where a
-   standing leg could not reach its ankle. Chest, neck, head and head top lie along the
-   pelvis → head line.
+   joint. Across, it stands the posture's ``pelvis_forward_m`` in front of the head joint and
+   moves toward the supporting feet (the lower one weighs more) by ``BALANCE`` of the head's
+   offset from them forward and ``BALANCE_SIDE`` sideways; its height follows from the trunk
+   length; it is then lowered where a standing leg could not reach its ankle. Chest, neck,
+   head and head top lie along the pelvis -> head line.
 5. **Shoulders and hips** at half their widths either side of the chest and pelvis, along the
-   heading's right axis (the shoulders turned toward the hands line: the upper body twists).
+   heading's right axis (the shoulders turned toward the hands line: the upper body twists,
+   and each shoulder bone turned forward by the posture's protraction).
 6. **Limbs** by analytic two-bone IK (:func:`clonemotion.kinematics.ik.two_bone_ik`) with poles
-   chosen for dance and measured on the songs and the tennis serve: elbows bend out to the
-   side and down (the pole is outward and half as much down the trunk; a pole pointing back,
-   the textbook choice, measured worse on both), knees forward along the heading, a little out
-   and up. Hands continue the forearm; feet point forward along the heading.
+   measured on the tennis serve with the songs held: elbows bend out, back and down (the pole
+   is outward, as much backward and half as much down the trunk), knees forward along the
+   heading, a little out and down. Hands continue the forearm; feet point forward along the
+   heading.
 
 Output shapes: positions ``(22, 3)`` (``(F, 22, 3)`` for a batch) in :data:`GAME_JOINTS` order;
 confidence ``(22,)`` from 0 to 1; local rotations ``(22, 4)`` xyzw and joint angles ``(K,)``
@@ -83,21 +85,25 @@ _COS_30 = math.cos(math.radians(30.0))
 
 # Weight of the newest frame in the heading filter: 0.5 lags one frame at low frequencies.
 SMOOTHING = 0.5
-HANDS_IN_HEADING = 0.5
-FACING_PRIOR = 0.1
-LEG_STRAIGHTNESS = 0.5
-LEAN_FORWARD_M = 0.05
-MIN_TRUNK_RISE = 0.3
-PELVIS_OVER_SUPPORT = 0.3
+# The constants below were measured: fitted (Nelder-Mead) on the first half of the corpus tennis
+# serve against joint centres, with the bundled songs held under 3 cm over all joints, and
+# checked on the second half (see benchmarks/body.py).
+HANDS_IN_HEADING = 0.44
+FACING_PRIOR = 0.39
+# The pelvis moves across toward the supporting feet by these shares of the head's offset from
+# them, forward and sideways (more than all of it forward: the hips swing back past the feet
+# as the head leans over them).
+BALANCE = 1.32
+BALANCE_SIDE = 0.74
 MAX_TRUNK_ACROSS = 0.8
 STANDING_LIFT_M = 0.05
 # A foot this far above the other carries half the weight it would on the floor.
-SUPPORT_SOFTNESS_M = 0.15
-SHOULDERS_TO_HANDS = 0.3
+SUPPORT_SOFTNESS_M = 0.05
+SHOULDERS_TO_HANDS = 0.35
 LEG_REACH = 1.0  # of thigh + shin: a standing leg may be straight
 # Poles in the body frame (up, forward, outward).
-ELBOW_POLE = (-0.5, 0.0, 1.0)
-KNEE_POLE = (0.3, 1.0, 0.5)
+ELBOW_POLE = (-0.5, -1.0, 1.0)
+KNEE_POLE = (-0.6, 1.0, 0.3)
 # Confidence of a joint hanging on a marker that is seen, filled in by the tracker's
 # prediction, or held from its last sighting.
 SEEN, ESTIMATED, HELD = 1.0, 0.6, 0.1
@@ -196,6 +202,7 @@ def _solve(setup: _Setup, markers: np.ndarray, right_smoothed: np.ndarray) -> np
     """Joint positions ``(F, 22, 3)`` from held markers ``(F, 5, 3)`` and the smoothed right
     axis ``(F, 3)``."""
     body, offsets = setup.calibration.body, setup.calibration.offsets
+    posture = setup.calibration.posture
     frames = len(markers)
     right = _unit(right_smoothed, setup.facing_right)
     forward = np.cross(UP, right)
@@ -207,9 +214,10 @@ def _solve(setup: _Setup, markers: np.ndarray, right_smoothed: np.ndarray) -> np
         + offsets.foot_out_m * side * right[:, None]
     ankles = markers[:, [LEFT_FOOT, RIGHT_FOOT]] - foot_offset  # (F, 2, 3)
 
-    # Pelvis: one trunk length from the head joint. Its height lies between an upright trunk
-    # over bent knees and a standing leg as straight as it goes (LEG_STRAIGHTNESS of the way);
-    # the trunk leans toward the supporting foot (or forward, when the head is over it).
+    # Pelvis: one trunk length (spine + neck + head) from the head joint. Across: in front of
+    # the head by the standing posture's plumb offset, and drawn toward the supporting feet
+    # (``BALANCE`` of the head's offset from them); its height then follows from the trunk
+    # length, lowered where a standing leg could not reach its ankle.
     heights = ankles[..., 1]
     standing = heights - heights.min(axis=1, keepdims=True) < STANDING_LIFT_M
     weight = 1.0 / (SUPPORT_SOFTNESS_M + heights - heights.min(axis=1, keepdims=True))
@@ -218,26 +226,17 @@ def _solve(setup: _Setup, markers: np.ndarray, right_smoothed: np.ndarray) -> np
     support = np.einsum("fs,fsi->fi", weight, supported) / weight.sum(axis=1)[:, None]
     trunk_m = body.spine_m + body.neck_m + body.head_m
     reach_m = LEG_REACH * (body.thigh_m + body.shin_m)
-    upright_y = head[:, 1] - trunk_m
-    straight_y = support[:, 1] + reach_m
-    pelvis_y = upright_y + LEG_STRAIGHTNESS * np.maximum(straight_y - upright_y, 0.0)
-    pelvis_y = np.minimum(pelvis_y, head[:, 1] - MIN_TRUNK_RISE * trunk_m)
-    across_m = np.sqrt(np.maximum(trunk_m ** 2 - (head[:, 1] - pelvis_y) ** 2, 0.0))
-    lean = support - head - LEAN_FORWARD_M * forward
-    lean[:, 1] = 0.0
-    pelvis = head + across_m[:, None] * _unit(lean, -forward)
-    pelvis[:, 1] = pelvis_y
-    # ... moved PELVIS_OVER_SUPPORT of the way to a pelvis over the supporting foot, the head
-    # one trunk length above it.
-    over = support - head
-    over[:, 1] = 0.0
-    over_m = np.sqrt(np.einsum("fi,fi->f", over, over))
+    away = support - head
+    away_forward = np.einsum("fi,fi->f", away, forward)[:, None] * forward
+    across = (posture.pelvis_forward_m * forward + BALANCE * away_forward
+              + BALANCE_SIDE * (away - away_forward))
+    across[:, 1] = 0.0
+    across_m = np.sqrt(np.einsum("fi,fi->f", across, across))
     limit_m = MAX_TRUNK_ACROSS * trunk_m
-    over *= (np.minimum(over_m, limit_m) / np.maximum(over_m, 1e-9))[:, None]
-    over_m = np.minimum(over_m, limit_m)
-    over += head
-    over[:, 1] = head[:, 1] - np.sqrt(trunk_m ** 2 - over_m ** 2)
-    pelvis += PELVIS_OVER_SUPPORT * (over - pelvis)
+    across *= (np.minimum(across_m, limit_m) / np.maximum(across_m, 1e-9))[:, None]
+    across_m = np.minimum(across_m, limit_m)
+    pelvis = head + across
+    pelvis[:, 1] = head[:, 1] - np.sqrt(trunk_m ** 2 - across_m ** 2)
     # Lower the pelvis where a standing leg could not reach its ankle from it.
     hips = pelvis[:, None] + (0.5 * body.hip_width_m) * side * right[:, None]
     to_ankle = ankles - hips
@@ -259,7 +258,13 @@ def _solve(setup: _Setup, markers: np.ndarray, right_smoothed: np.ndarray) -> np
     shoulder_right = right + SHOULDERS_TO_HANDS * _unit(hands_line, right)
     shoulder_right -= np.einsum("fi,fi->f", shoulder_right, up_trunk)[:, None] * up_trunk
     shoulder_right = _unit(shoulder_right, right)
-    shoulders = chest[:, None] + (0.5 * body.shoulder_width_m) * side * shoulder_right[:, None]
+    # The glenohumeral joints lie in front of the spine: each shoulder bone turns forward by
+    # the posture's protraction from the shoulder line.
+    shoulder_forward = np.cross(up_trunk, shoulder_right)
+    turn = posture.shoulder_protraction_rad
+    shoulders = chest[:, None] + (0.5 * body.shoulder_width_m) * (
+        math.cos(turn) * side * shoulder_right[:, None]
+        + math.sin(turn) * shoulder_forward[:, None])
     pelvis_right = right - np.einsum("fi,fi->f", right, up_trunk)[:, None] * up_trunk
     pelvis_right = _unit(pelvis_right, right)
     hips = pelvis[:, None] + (0.5 * body.hip_width_m) * side * pelvis_right[:, None]
@@ -404,25 +409,17 @@ def _solve_one(setup: _Setup, m: list[list[float]], right: tuple[float, float, f
                w0 * (a0z + inward[2]) + w1 * (a1z - inward[2]))
     trunk_m = body.spine_m + body.neck_m + body.head_m
     reach_m = LEG_REACH * (body.thigh_m + body.shin_m)
-    upright_y = head[1] - trunk_m
-    straight_y = support[1] + reach_m
-    pelvis_y = upright_y + LEG_STRAIGHTNESS * max(straight_y - upright_y, 0.0)
-    pelvis_y = min(pelvis_y, head[1] - MIN_TRUNK_RISE * trunk_m)
-    across_m = math.sqrt(max(trunk_m ** 2 - (head[1] - pelvis_y) ** 2, 0.0))
-    lx, lz = (support[0] - head[0] - LEAN_FORWARD_M * fx,
-              support[2] - head[2] - LEAN_FORWARD_M * fz)
-    ux, _, uz = _unit3(lx, 0.0, lz, (-fx, -fy, -fz))
-    pelvis = [head[0] + across_m * ux, pelvis_y, head[2] + across_m * uz]
-    ox, oz = support[0] - head[0], support[2] - head[2]
-    over_m = math.sqrt(ox * ox + oz * oz)
+    ax, az = support[0] - head[0], support[2] - head[2]
+    along = ax * fx + az * fz
+    ahead = setup.calibration.posture.pelvis_forward_m
+    sx_ = ahead * fx + BALANCE * along * fx + BALANCE_SIDE * (ax - along * fx)
+    sz_ = ahead * fz + BALANCE * along * fz + BALANCE_SIDE * (az - along * fz)
+    across_m = math.sqrt(sx_ * sx_ + sz_ * sz_)
     limit_m = MAX_TRUNK_ACROSS * trunk_m
-    shrink = min(over_m, limit_m) / max(over_m, 1e-9)
-    ox, oz = ox * shrink, oz * shrink
-    over_m = min(over_m, limit_m)
-    over = (ox + head[0], head[1] - math.sqrt(trunk_m ** 2 - over_m ** 2), oz + head[2])
-    b = PELVIS_OVER_SUPPORT
-    pelvis = [pelvis[0] + b * (over[0] - pelvis[0]), pelvis[1] + b * (over[1] - pelvis[1]),
-              pelvis[2] + b * (over[2] - pelvis[2])]
+    shrink = min(across_m, limit_m) / max(across_m, 1e-9)
+    across_m = min(across_m, limit_m)
+    pelvis = [head[0] + sx_ * shrink, head[1] - math.sqrt(trunk_m ** 2 - across_m ** 2),
+              head[2] + sz_ * shrink]
     drop = 0.0
     for ankle, sign in zip(ankles, (-1.0, 1.0)):
         if ankle[1] - lowest < STANDING_LIFT_M:
@@ -456,6 +453,10 @@ def _solve_one(setup: _Setup, m: list[list[float]], right: tuple[float, float, f
     dot = rx * up[0] + ry * up[1] + rz * up[2]
     prx, pry, prz = _unit3(rx - dot * up[0], ry - dot * up[1], rz - dot * up[2], (rx, ry, rz))
     half_shoulders = 0.5 * body.shoulder_width_m
+    turn = setup.calibration.posture.shoulder_protraction_rad
+    cos_turn, ahead_shoulder = math.cos(turn), half_shoulders * math.sin(turn)
+    sfx, sfy, sfz = (up[1] * srz - up[2] * sry, up[2] * srx - up[0] * srz,
+                     up[0] * sry - up[1] * srx)  # up x shoulder right: the chest's forward
     forearm_m, hand_m, foot_m = body.forearm_m, body.hand_m, body.foot_m
     fdx, fdy, fdz = foot_m * _COS_30 * fx, foot_m * (_COS_30 * fy - 0.5), foot_m * _COS_30 * fz
     e0, e1, e2 = ELBOW_POLE
@@ -466,8 +467,9 @@ def _solve_one(setup: _Setup, m: list[list[float]], right: tuple[float, float, f
     for limb, sign, joints in ((0, -1.0, _LEFT_LIMB), (1, 1.0, _RIGHT_LIMB)):
         (shoulder_at, elbow_at, hand_at, hand_end_at, hip_at, knee_at, foot_at,
          foot_end_at) = joints
-        hs = half_shoulders * sign
-        shoulder = (cx + hs * srx, cy + hs * sry, cz + hs * srz)
+        hs = half_shoulders * sign * cos_turn
+        shoulder = (cx + hs * srx + ahead_shoulder * sfx, cy + hs * sry + ahead_shoulder * sfy,
+                    cz + hs * srz + ahead_shoulder * sfz)
         es = e2 * sign
         pole = (arm_pole[0] + es * srx, arm_pole[1] + es * sry, arm_pole[2] + es * srz)
         elbow, end = _two_bone_one(shoulder, rh if limb else lh, uppers[limb], lowers[limb],
