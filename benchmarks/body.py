@@ -43,7 +43,11 @@ Figures: ``body_joint_error[_skin].tennis_serve`` (cm, goal <= 8; a simple analy
 measured 12.4 against the skin markers) with one per truth joint and per half;
 ``body_joint_error[_skin].tennis_2players_{derrick,viktor}``;
 ``body_calibration_segment_error[_skin].tennis_<segment>`` (%, goal <= 5) the calibration of
-the tennis take against the segment lengths between joint centres (and between skin markers);
+the tennis take against the segment lengths between joint centres (and between skin markers;
+the shoulder width of a Body is the game's acromion-to-acromion width, which the shoulder
+markers measure and the joint centres do not; ``tennis_shoulder_joints`` is the distance
+between the glenohumeral joints the reconstruction puts forward of the spine, against the
+centres');
 ``body_calibration_segment_error_max.tpose`` (%, goal <= 5) the largest segment error of a
 calibration from a synthetic T-pose; ``body_joint_error.<song>`` over all 22 joints (goal <= 4
 cm) and ``body_joint_error_tennis_set.<song>`` over pelvis, shoulders, elbows, knees of the
@@ -278,6 +282,13 @@ def run(corpus: Path) -> list[Figure]:
                 figures.append(Figure(f"body_calibration_segment_error{suffix}.tennis_"
                                       f"{segment.removesuffix('_m')}",
                                       100 * abs(estimate / value - 1), "%"))
+        # The Body's shoulder width is the game's, acromion to acromion; the glenohumeral
+        # joints the reconstruction puts in front of the spine are this far apart.
+        turn = calibration.posture.shoulder_protraction_rad
+        joints_m = calibration.body.shoulder_width_m * float(np.cos(turn))
+        figures.append(Figure("body_calibration_segment_error.tennis_shoulder_joints",
+                              100 * abs(joints_m / take["measured_centres"]["shoulder_width_m"]
+                                        - 1), "%"))
 
     # A synthetic T-pose of a body whose arms are 8 % longer than the ratios say.
     stature_m = 1.66
