@@ -167,6 +167,35 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("cabinet", "attract_sound_every", int, 1,
             "Play sound in the attract loop every this many rounds of it: 0 never, 1 always, "
             "2 to 5 every second to fifth round.", _between(0, 5)),
+    # [input]: the cabinet's buttons (clonemotion.game.input) and the tracker as input.
+    Setting("input", "keys", dict,
+            {"coin": "5", "start": "return", "service": "9", "test": "f2", "left": "left",
+             "right": "right", "select": "space", "back": "escape"},
+            "Keyboard key of each cabinet action (coin, start, service, test, left, right, "
+            "select, back): a pygame key name such as \"5\", \"return\", \"left shift\", "
+            "\"keypad 5\", or a list of them. An action left out has no key.",
+            lambda value: _input_map_check(value, str)),
+    Setting("input", "joystick_buttons", dict,
+            {"coin": 8, "start": 9, "service": 10, "test": 11, "select": 0, "back": 1},
+            "Joystick (arcade encoder) button number of each cabinet action, or a list of "
+            "them; every joystick plugged in maps alike. Left and right also come from the "
+            "hat and from joystick_axis.", lambda value: _input_map_check(value, int)),
+    Setting("input", "joystick_axis", int, 0,
+            "Joystick axis whose two ends are left and right (-1: none, only the hat and "
+            "buttons).", _between(-1, 15)),
+    Setting("input", "coin_gap_ms", int, 100,
+            "A coin switch closing within this many ms of the last coin is the same coin "
+            "(contact bounce, a double pulse).", _between(0, 2000)),
+    Setting("input", "coin_min_pulse_ms", int, 0,
+            "A coin switch closure shorter than this many ms is noise, not a coin (0: every "
+            "closure is a coin). Input is timed when the game reads it, once a frame, so keep "
+            "it 0 unless the coin line is noisy and its pulses are long.", _between(0, 500)),
+    Setting("input", "gestures", bool, True,
+            "The tracker as input on the menus: a hand held above the head for 1 s selects, "
+            "a sideways step of one foot and back moves left or right."),
+    Setting("input", "import_folder", str, "",
+            "Folder the operator menu imports song folders from (a USB stick's mount point); "
+            "empty looks in /media, /run/media and /mnt."),
 )
 
 
@@ -174,6 +203,28 @@ def _pin_check(value: str) -> str | None:
     if value == "" or (4 <= len(value) <= 8 and value.isascii() and value.isdigit()):
         return None
     return "must be empty (no PIN) or 4 to 8 digits"
+
+
+def _input_map_check(value: dict, kind: type) -> str | None:
+    from clonemotion.game.machine import Action
+
+    names = [action.value for action in Action]
+    unknown = sorted(set(value) - set(names))
+    if unknown:
+        return f"names unknown action(s) {', '.join(unknown)}; the actions are {', '.join(names)}"
+    seen: dict = {}
+    for action, given in value.items():
+        for one in given if isinstance(given, list) else [given]:
+            wrong = (not isinstance(one, kind) or isinstance(one, bool)
+                     or (kind is str and not one.strip()) or (kind is int and one < 0))
+            if wrong:
+                what = "a key name" if kind is str else "a button number (0 or more)"
+                return f"must give {action} {what} or a list of them, not {one!r}"
+            key = one.strip().lower() if kind is str else one
+            if key in seen and seen[key] != action:
+                return f"gives {one!r} to both {seen[key]} and {action}"
+            seen[key] = action
+    return None
 
 
 def _ipv4_check(value: str, *, multicast: bool, empty: bool) -> str | None:
