@@ -1,0 +1,295 @@
+"""The cabinet's flow on explicit timelines: which screen follows which, and when. The credits
+and high scores here are a plain stand-in; the real ones are tested in their own files and in
+the headless evening."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from clonemotion.body.calibrate import calibration_pose
+from clonemotion.config import defaults
+from clonemotion.game.cabinet import Cabinet, enabled_songs, song_length_s
+from clonemotion.game.machine import Action, Machine
+from clonemotion.game.states import (
+    ATTRACT_SCREENS,
+    FLOW,
+    NAME_TIMEOUT_S,
+    SCREENS,
+    SELECT_TIMEOUT_S,
+)
+from clonemotion.kinematics.body import Body
+from clonemotion.tracking.frame import MarkerFrame
+
+SONGS = Path(__file__).resolve().parents[1] / "songs"
+
+
+class Coins:
+    """Pay mode, one coin a credit, two stages a credit."""
+
+    def __init__(self) -> None:
+        self.credits = 0
+        self.stages_left = 0
+        self.log: list[tuple[str, float]] = []
+
+    def insert_coin(self, now_s):
+        self.credits += 1
+        self.log.append(("coin", now_s))
+        return f"credits {self.credits}"
+
+    def display(self):
+        return f"CREDITS {self.credits}"
+
+    def can_start(self):
+        return self.credits > 0
+
+    def start_game(self, now_s):
+        self.credits -= 1
+        self.stages_left += 2
+
+    def stage_cost(self, length_s):
+        return 1
+
+    def can_play(self, length_s):
+        return self.stages_left >= 1
+
+    def play_song(self, length_s, now_s):
+        self.stages_left -= 1
+        self.log.append(("stage", now_s))
+
+
+class Scores:
+    def __init__(self, best=None) -> None:
+        self.best = best
+        self.added = []
+
+    def high_score_rank(self, song_id, score):
+        return 1 if self.best is None or score > self.best else None
+
+    def add_high_score(self, song_id, name, score, now_s):
+        self.added.append((song_id, name, score))
+
+
+class Operator:
+    """The smallest operator menu: back leaves."""
+
+    name = "operator"
+
+    def enter(self, cabinet, now_s):
+        pass
+
+    def action(self, cabinet, action, now_s):
+        return "leave" if action is Action.BACK else None
+
+    def tick(self, cabinet, now_s):
+        return None
+
+    def view(self, cabinet, now_s):
+        return {}
+
+
+@pytest.fixture(scope="module")
+def songs():
+    return enabled_songs(SONGS)
+
+
+def cabinet_machine(songs, scores=None):
+    cabinet = Cabinet(defaults(), SONGS, list(songs), Coins(), scores or Scores(), seed=3)
+    machine = Machine(cabinet, {**SCREENS, "operator": Operator}, FLOW)
+    machine.begin(0.0)
+    return machine
+
+
+def run(machine, until_s, *, frames=None, step_s=1 / 30):
+    """Tick the machine from where it was to ``until_s``, giving it tracker frames from
+    ``frames(machine, now)``."""
+    start = max([getattr(machine, "ticked_s", 0.0)] + [t.t_s for t in machine.transitions])
+    for now in np.arange(start, until_s, step_s):
+        machine.tick(float(now))
+        if frames is not None and machine.watching:
+            frame = frames(machine, float(now))
+            if frame is not None:
+                machine.frame(frame, float(now))
+    machine.ticked_s = max(start, until_s)
+
+
+def t_pose(machine, now_s):
+    _, markers = calibration_pose(Body.from_stature(1.66))
+    return MarkerFrame(now_s, markers, np.ones(5, dtype=bool))
+
+
+def standing_still(machine, now_s):
+    if machine.state.name == "calibration":
+        return t_pose(machine, now_s)
+    _, markers = calibration_pose(Body.from_stature(1.66), elevation_rad=0.2)
+    return MarkerFrame(now_s, markers, np.ones(5, dtype=bool))
+
+
+def names(machine):
+    return [(t.origin, t.outcome, t.target) for t in machine.transitions]
+
+
+def test_the_attract_loop_shows_its_screens_in_order_and_round_again(songs):
+    machine = cabinet_machine(songs)
+    seen = []
+    t = 0.0
+    for _, seconds in ATTRACT_SCREENS * 2:
+        run(machine, t + 0.5)
+        seen.append(machine.view(t + 0.5)["screen"])
+        t += seconds
+        run(machine, t)
+    assert seen == [screen for screen, _ in ATTRACT_SCREENS] * 2
+    assert machine.state.name == "attract" and not machine.transitions
+
+
+def test_the_demo_is_a_real_play_of_an_enabled_song(songs):
+    machine = cabinet_machine(songs)
+    demo_at = sum(seconds for _, seconds in ATTRACT_SCREENS[:2])
+    run(machine, demo_at + 20.0)
+    view = machine.view(demo_at + 20.0)
+    assert view["screen"] == "demo" and view["demo_song"] in [song.id for song in songs]
+    assert machine.state.demo.frames > 15 * 60
+
+
+def test_start_without_a_credit_does_nothing_and_a_coin_makes_one(songs):
+    machine = cabinet_machine(songs)
+    machine.action(Action.START, 1.0)
+    assert machine.state.name == "attract"
+    machine.action(Action.COIN, 2.0)
+    assert machine.view(2.0)["credits"] == "CREDITS 1"
+    machine.action(Action.START, 3.0)
+    assert names(machine) == [("attract", "start", "calibration")]
+
+
+def a_game_started(songs, scores=None):
+    machine = cabinet_machine(songs, scores)
+    machine.action(Action.COIN, 1.0)
+    machine.action(Action.START, 2.0)
+    run(machine, 5.0, frames=t_pose)
+    assert machine.state.name == "select"
+    return machine
+
+
+def test_a_held_t_pose_calibrates_the_player(songs):
+    machine = a_game_started(songs)
+    player = machine.cabinet.player
+    assert player.stature_m == pytest.approx(1.66, abs=0.03)
+    assert machine.transitions[-1].outcome == "calibrated"
+    assert 4.0 <= machine.transitions[-1].t_s <= 4.5  # two seconds of hold
+
+
+def test_select_moves_the_wheel_and_times_out_to_the_song_under_it(songs):
+    machine = a_game_started(songs)
+    entered = machine.transitions[-1].t_s
+    machine.action(Action.RIGHT, entered + 1.0)
+    view = machine.view(entered + 1.1)
+    assert view["index"] == 1 and view["preview"] is None  # the wheel has not rested yet
+    assert machine.view(entered + 1.5)["preview"]["song"] == songs[1].id
+    run(machine, entered + SELECT_TIMEOUT_S + 0.1)
+    assert machine.transitions[-1].outcome == "chosen"
+    assert machine.cabinet.song.id == songs[1].id and machine.state.name == "play"
+
+
+def test_a_whole_game_song_results_name_entry_and_game_over(songs):
+    scores = Scores()
+    machine = a_game_started(songs, scores)
+    machine.action(Action.SELECT, 6.0)
+    song = machine.cabinet.song
+    assert machine.state.name == "play"
+    run(machine, 6.0 + 2.0 + song_length_s(song) + 1.5,
+        frames=standing_still)
+    assert machine.state.name == "results"
+    result = machine.cabinet.result
+    assert result.score < 50  # standing still is no dance
+    machine.action(Action.START, machine.transitions[-1].t_s + 1.0)
+    assert machine.state.name == "name_entry"
+    t = machine.transitions[-1].t_s
+    machine.action(Action.RIGHT, t + 0.5)   # A -> B
+    machine.action(Action.SELECT, t + 1.0)
+    machine.action(Action.RIGHT, t + 1.5)
+    machine.action(Action.RIGHT, t + 1.6)   # A -> C
+    machine.action(Action.START, t + 2.0)
+    assert scores.added == [(song.id, "BCAA", result.score)]
+    assert machine.state.name in ("practice_offer", "select")
+
+
+def test_name_entry_ends_by_itself_after_its_timeout(songs):
+    scores = Scores()
+    machine = a_game_started(songs, scores)
+    machine.action(Action.SELECT, 6.0)
+    song = machine.cabinet.song
+    run(machine, 6.0 + 2.0 + song_length_s(song) + 1.5,
+        frames=standing_still)
+    machine.action(Action.START, machine.transitions[-1].t_s + 0.5)
+    entered = machine.transitions[-1].t_s
+    run(machine, entered + NAME_TIMEOUT_S + 0.1)
+    assert [t.outcome for t in machine.transitions if t.origin == "name_entry"] == ["done"]
+    assert len(scores.added) == 1
+
+
+def test_the_service_key_opens_the_operator_menu_from_any_screen(songs):
+    machine = a_game_started(songs)
+    machine.action(Action.SERVICE, 7.0)
+    assert machine.state.name == "operator"
+    machine.action(Action.SERVICE, 7.5)  # pressed again inside the menu: stays
+    assert machine.state.name == "operator"
+    machine.action(Action.BACK, 8.0)
+    assert names(machine)[-2:] == [("select", "service", "operator"),
+                                   ("operator", "leave", "attract")]
+
+
+def test_the_flow_names_only_screens_that_exist():
+    for (origin, _), target in FLOW.items():
+        assert origin in SCREENS or origin in ("operator", "*")
+        assert callable(target) or target in SCREENS or target == "operator"
+
+
+def finish_song(machine):
+    song = machine.cabinet.song
+    start = machine.transitions[-1].t_s
+    run(machine, start + 2.0 + song_length_s(song) + 1.5, frames=standing_still)
+    assert machine.state.name == "results"
+    machine.action(Action.START, machine.transitions[-1].t_s + 0.5)
+
+
+def test_practice_then_the_last_stage_then_a_continue_without_calibrating(songs):
+    machine = a_game_started(songs, Scores(best=1000.0))  # no high scores this time
+    player = machine.cabinet.player
+    machine.action(Action.SELECT, 6.0)
+    finish_song(machine)
+    assert machine.state.name == "practice_offer"
+    machine.action(Action.START, machine.transitions[-1].t_s + 0.5)
+    practice = machine.state
+    assert practice.name == "practice" and practice.speed == 0.5
+    steps_start = machine.transitions[-1].t_s
+    slow = machine.cabinet.session.chart.keys
+    assert slow and all(practice.music_start_s <= key.t_s <= practice.music_end_s
+                        for key in slow)
+    span = practice.music_end_s - practice.music_start_s
+    run(machine, steps_start + 2.0 + (span + 1.0) / 0.5 + 0.5, frames=standing_still)
+    assert machine.state.name == "practice" and machine.state.speed == 1.0
+    run(machine, machine.ticked_s + 2.0 + span + 2.0, frames=standing_still)
+    assert machine.state.name == "select"  # one stage of two left; practice costs none
+    assert machine.cabinet.credits.stages_left == 1
+    machine.action(Action.SELECT, machine.ticked_s + 0.1)
+    finish_song(machine)
+    machine.action(Action.BACK, machine.transitions[-1].t_s + 0.5)  # no practice, thanks
+    assert machine.state.name == "game_over"
+    t = machine.transitions[-1].t_s
+    machine.action(Action.COIN, t + 2.0)
+    machine.action(Action.START, t + 3.0)
+    assert names(machine)[-1] == ("game_over", "continue", "select")
+    assert machine.cabinet.player is player  # the same player goes on: no calibration
+
+
+def test_game_over_times_out_to_the_attract_loop_and_forgets_the_player(songs):
+    machine = a_game_started(songs, Scores(best=1000.0))
+    machine.cabinet.credits.stages_left = 1
+    machine.action(Action.SELECT, 6.0)
+    finish_song(machine)
+    machine.action(Action.BACK, machine.transitions[-1].t_s + 0.5)
+    assert machine.state.name == "game_over"
+    run(machine, machine.transitions[-1].t_s + 10.5)
+    assert machine.state.name == "attract" and machine.cabinet.player is None
