@@ -13,7 +13,11 @@ import numpy as np
 import pytest
 
 from clonemotion.config import defaults
+from clonemotion.game import Session
 from clonemotion.game.clock import FixedStepper, MusicClock, music_time
+from clonemotion.tracking.frame import MarkerFrame
+from clonemotion.tracking.synthetic import perform
+from tests.evaluate_players import setup
 
 CONVERGED_S = 0.005  # the bound the smoothed position keeps to, half a second after a start
 
@@ -321,3 +325,34 @@ def test_the_clock_and_the_stepper_give_the_session_rising_times_through_a_hitch
 def test_a_stepper_that_could_not_work_is_refused(rate_hz, steps):
     with pytest.raises(ValueError):
         FixedStepper(rate_hz, steps)
+
+
+# -- the live loop ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("offset_ms", "judged_late_s"), [(60.0, 0.0), (0.0, 0.06),
+                                                          (-60.0, 0.12)])
+def test_the_offset_takes_the_latency_off_what_the_session_judges(offset_ms, judged_late_s):
+    # A player who dances exactly to what they hear, and hears the mixer 60 ms late. The live
+    # loop: each 120 Hz host frame asks the clock for music time, the stepper for the steps it
+    # reached, and feeds the Session the tracker's frame of that moment at each step's time.
+    # With the latency set as offset_ms the Session judges them on time; with none, 60 ms
+    # late; with the wrong sign, 120 ms late.
+    s = setup("first-steps")
+    latency_s, end_s = 0.06, 20.0
+    host = host_frames(end_s + 0.5, 120.0, jitter_s=0.002, seed=2)
+    audio = host  # the mixer plays from host time 0
+    markers, visible = perform(s.motion, audio - s.song.offset_s, delay_s=latency_s)
+    reports = stepped(audio, 0.0232)
+    clock = MusicClock(offset_ms)
+    stepper = FixedStepper(120.0, 4, start_s=clock.update(reports[0], host[0]))
+    session = Session(s.chart, end_s=end_s)
+    for k, (report, h) in enumerate(zip(reports, host)):
+        for t_s in stepper.advance(clock.update(report, h)).times_s:
+            session.feed(MarkerFrame(t_s, markers[k], visible[k]))
+    result = session.finish()
+    assert session.late_frames == 0 and stepper.dropped == 0
+    offsets = [flash.offset_s for flash in result.flashes if flash.tier.title != "Unseen"]
+    assert len(offsets) >= 20
+    # A step's frame is the host frame's, taken up to one step after the step's time: the
+    # player looks a few ms early, well inside the bound.
+    assert np.median(offsets) == pytest.approx(judged_late_s, abs=0.01)
