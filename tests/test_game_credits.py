@@ -273,6 +273,19 @@ def test_a_pin_and_the_database_path_are_settings():
     assert config.path("cabinet.database") == Path("/srv/arcade/box.sqlite")
 
 
+def test_the_purse_opens_the_database_the_settings_name(tmp_path):
+    settings = tmp_path / "config.toml"
+    settings.write_text("[cabinet]\ncoin_mode = 'pay'\ncoins_per_credit = 2\n"
+                        "database = 'box.sqlite'\n")
+    credits = Credits.open(parse_config(settings.read_text(), str(settings)))
+    credits.insert_coin(FIRST_COIN)
+    credits.close()
+    assert (tmp_path / "box.sqlite").is_file()
+    again = Credits.open(parse_config(settings.read_text(), str(settings)))
+    assert again.state().text == "CREDITS 0  1/2"
+    again.close()
+
+
 def test_long_must_be_shorter_than_longer():
     config = parse_config("[cabinet]\nlong_song_s = 300\nlonger_song_s = 200\n", "c.toml")
     with pytest.raises(ConfigError, match="long_song_s.*longer_song_s"):

@@ -327,3 +327,33 @@ def test_errors_after_close_name_the_file(tmp_path):
     store.close()
     with pytest.raises(StoreError, match="closed"):
         store.balance()
+
+
+def test_a_full_disk_is_a_clear_error_and_leaves_no_half_record(store):
+    store.record_coin(OPEN, one_more)
+    pages = store.db.execute("PRAGMA page_count").fetchone()[0]
+    store.db.execute(f"PRAGMA max_page_count = {pages}")  # the file cannot grow: a full disk
+    with pytest.raises(StoreError) as caught:
+        for minute in range(10_000):
+            store.record_coin(OPEN + timedelta(minutes=minute), one_more)
+    assert "disk is full" in str(caught.value) and str(store.path) in str(caught.value)
+    coins = store.coins_total()
+    assert store.balance() == Balance(coins, 0) and store.integrity_check() == []
+
+
+def test_a_damaged_file_is_a_store_error_not_a_crash(tmp_path):
+    path = tmp_path / "cabinet.sqlite"
+    with Store(path) as store:
+        for minute in range(300):
+            store.record_coin(OPEN + timedelta(minutes=minute), one_more)
+        store.db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+    data = bytearray(path.read_bytes())
+    page = 4096
+    data[2 * page:len(data)] = b"\xa5" * (len(data) - 2 * page)  # every page past the second
+    path.write_bytes(bytes(data))
+    try:
+        with Store(path) as store:
+            problems = store.integrity_check()
+            assert problems  # opened: the check reports the damage
+    except StoreError as error:  # or refused, naming the file
+        assert str(path) in str(error)

@@ -181,6 +181,16 @@ class Credits:
         self._rules = rules
         self._game = store.open_game()
 
+    @classmethod
+    def open(cls, config: Any) -> Credits:
+        """The cabinet's purse as the settings say: ``cabinet.database`` (relative to the
+        settings file) and the ``[cabinet]`` rules."""
+        rules = CreditRules.from_config(config)
+        return cls(Store(config.path("cabinet.database")), rules)
+
+    def close(self) -> None:
+        self.store.close()
+
     @property
     def rules(self) -> CreditRules:
         return self._rules

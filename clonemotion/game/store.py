@@ -591,7 +591,8 @@ def _game(row: tuple) -> GameRecord:
 
 class _Transaction:
     """``BEGIN IMMEDIATE`` on entry (the write lock up front, so a transaction never fails
-    half-way for want of it), ``COMMIT`` on success, ``ROLLBACK`` on any error."""
+    half-way for want of it), ``COMMIT`` on success, ``ROLLBACK`` on any error (unless SQLite
+    has rolled back itself, as it does on a full disk)."""
 
     def __init__(self, db: sqlite3.Connection) -> None:
         self.db = db
@@ -602,6 +603,17 @@ class _Transaction:
 
     def __exit__(self, kind: type | None, *exc: object) -> None:
         if kind is None:
-            self.db.execute("COMMIT")
+            try:
+                self.db.execute("COMMIT")
+            except sqlite3.Error:
+                self._rollback()
+                raise
         else:
-            self.db.execute("ROLLBACK")
+            self._rollback()
+
+    def _rollback(self) -> None:
+        if self.db.in_transaction:  # SQLite has already rolled back after some errors
+            try:
+                self.db.execute("ROLLBACK")
+            except sqlite3.Error:
+                pass  # the error that brought us here is the one to report
