@@ -11,6 +11,8 @@ from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from clonemotion.config import defaults, parse_config
 from clonemotion.errors import ConfigError, StoreError
@@ -240,6 +242,33 @@ def test_with_one_song_per_credit_a_long_song_is_still_playable_first(path):
 def test_no_song_without_a_game(path):
     credits = cabinet(path, CreditRules(CoinMode.FREE))
     assert credits.stages_left == 0 and not credits.can_play(SHORT_S)
+
+
+@given(price=st.integers(1, 16), most=st.integers(20, 100),
+       moves=st.lists(st.sampled_from(["coin", "start"]), max_size=400))
+def test_every_credit_is_paid_for_by_its_coins(price, most, moves):
+    """With the rules fixed, whatever the order of coins and games: banked coins are exactly
+    the price of the credits held and spent plus the coins towards the next; never more than
+    the maximum; the coins towards a credit always fewer than its price."""
+    rules = pay(coins_per_credit=price, max_credits=most)
+    balance, banked, spent = Balance(), 0, 0
+    for move in moves:
+        if move == "coin":
+            after = rules.bank_coin(balance)
+            if after is not None:
+                banked += 1
+                balance = after
+            else:
+                assert balance.credits == most
+        else:
+            after = rules.pay_for_game(balance)
+            if after is not None:
+                spent += 1
+                balance = after
+            else:
+                assert balance.credits == 0
+        assert 0 <= balance.credits <= most and 0 <= balance.coins < price
+        assert banked == price * (balance.credits + spent) + balance.coins
 
 
 # -- the settings ----------------------------------------------------------------------------
