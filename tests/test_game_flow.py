@@ -59,9 +59,18 @@ class Coins:
         self.stages_left -= 1
         self.log.append(("stage", now_s))
 
+    def has_stages(self):
+        return self.stages_left > 0
 
-class Scores:
+    def end_game(self, now_s):
+        self.log.append(("end", now_s))
+
+
+class Purse(Coins):
+    """The coins above, with a high-score list whose best is ``best``."""
+
     def __init__(self, best=None) -> None:
+        super().__init__()
         self.best = best
         self.added = []
 
@@ -96,7 +105,7 @@ def songs():
 
 
 def cabinet_machine(songs, scores=None):
-    cabinet = Cabinet(defaults(), SONGS, list(songs), Coins(), scores or Scores(), seed=3)
+    cabinet = Cabinet(defaults(), SONGS, list(songs), scores or Purse(), seed=3)
     machine = Machine(cabinet, {**SCREENS, "operator": Operator}, FLOW)
     machine.begin(0.0)
     return machine
@@ -193,7 +202,7 @@ def test_select_moves_the_wheel_and_times_out_to_the_song_under_it(songs):
 
 
 def test_a_whole_game_song_results_name_entry_and_game_over(songs):
-    scores = Scores()
+    scores = Purse()
     machine = a_game_started(songs, scores)
     machine.action(Action.SELECT, 6.0)
     song = machine.cabinet.song
@@ -216,7 +225,7 @@ def test_a_whole_game_song_results_name_entry_and_game_over(songs):
 
 
 def test_name_entry_ends_by_itself_after_its_timeout(songs):
-    scores = Scores()
+    scores = Purse()
     machine = a_game_started(songs, scores)
     machine.action(Action.SELECT, 6.0)
     song = machine.cabinet.song
@@ -255,7 +264,7 @@ def finish_song(machine):
 
 
 def test_practice_then_the_last_stage_then_a_continue_without_calibrating(songs):
-    machine = a_game_started(songs, Scores(best=1000.0))  # no high scores this time
+    machine = a_game_started(songs, Purse(best=1000.0))  # no high scores this time
     player = machine.cabinet.player
     machine.action(Action.SELECT, 6.0)
     finish_song(machine)
@@ -285,7 +294,7 @@ def test_practice_then_the_last_stage_then_a_continue_without_calibrating(songs)
 
 
 def test_game_over_times_out_to_the_attract_loop_and_forgets_the_player(songs):
-    machine = a_game_started(songs, Scores(best=1000.0))
+    machine = a_game_started(songs, Purse(best=1000.0))
     machine.cabinet.credits.stages_left = 1
     machine.action(Action.SELECT, 6.0)
     finish_song(machine)

@@ -6,11 +6,13 @@ from __future__ import annotations
 import random
 import warnings
 from dataclasses import dataclass, field
+from datetime import datetime, timedelta
 from pathlib import Path
 from typing import Any
 
 from clonemotion.body.calibrate import BodyCalibration
 from clonemotion.evaluate import Chart, EvaluationSettings, Result
+from clonemotion.game.credits import Credits
 from clonemotion.game.session import PlaySetup, Session, prepare_play
 from clonemotion.motion import Motion
 from clonemotion.songs import Song, SongList, load_song
@@ -32,17 +34,83 @@ def song_length_s(song: Song) -> float:
     return max(dance, song.music_duration_s or 0.0)
 
 
+class Purse:
+    """The screens' view of the coins, the game and the high scores: the cabinet's
+    :class:`~clonemotion.game.credits.Credits` and :class:`~clonemotion.game.store.Store`,
+    with the screens' times (seconds on the host's clock) turned into the wall-clock times the
+    store keeps: ``epoch`` is the wall-clock time of host time 0."""
+
+    def __init__(self, credits: Credits, epoch: datetime) -> None:
+        if epoch.tzinfo is None:
+            raise ValueError("the purse's epoch must be an aware datetime (datetime.now()"
+                             ".astimezone())")
+        self.credits = credits
+        self.store = credits.store
+        self.epoch = epoch
+        self.play_id: int | None = None
+
+    def when(self, now_s: float) -> datetime:
+        return self.epoch + timedelta(seconds=now_s)
+
+    def insert_coin(self, now_s: float) -> str:
+        inserted = self.credits.insert_coin(self.when(now_s))
+        return inserted.state.text if inserted.banked else "coin counted (it buys nothing now)"
+
+    def display(self) -> str:
+        return self.credits.state().text
+
+    def can_start(self) -> bool:
+        return self.credits.can_start_game()
+
+    def start_game(self, now_s: float) -> None:
+        self.credits.start_game(self.when(now_s))
+
+    def stage_cost(self, length_s: float) -> int:
+        return self.credits.stage_cost(length_s)
+
+    def can_play(self, length_s: float) -> bool:
+        return self.credits.can_play(length_s)
+
+    def play_song(self, length_s: float, now_s: float) -> None:
+        self.credits.play_song(length_s, self.when(now_s))
+
+    @property
+    def stages_left(self) -> int | None:
+        """Stages left (None: unlimited, event mode)."""
+        return self.credits.stages_left
+
+    def has_stages(self) -> bool:
+        left = self.credits.stages_left
+        return left is None or left > 0
+
+    def end_game(self, now_s: float) -> None:
+        self.credits.end_game(self.when(now_s))
+
+    def record_play(self, song_id: str, result: Result, stages: int, folder: str | None,
+                    now_s: float) -> None:
+        game = self.credits.game
+        self.play_id = self.store.record_play(
+            self.when(now_s), song_id, score=result.score, grade=result.grade,
+            moment_score=result.moment_score, stages=stages, play_folder=folder,
+            game_id=game.game_id if game is not None else None)
+
+    def high_score_rank(self, song_id: str, score: float) -> int | None:
+        return self.store.high_score_rank(song_id, score)
+
+    def add_high_score(self, song_id: str, name: str, score: float, now_s: float) -> None:
+        self.store.add_high_score(song_id, name, score, self.when(now_s), play_id=self.play_id)
+
+
 @dataclass
 class Cabinet:
     """The shared state of the screens. ``credits`` keeps the coins, credits and stages and
-    ``scores`` the high scores (:mod:`clonemotion.game.credits`, :mod:`clonemotion.game.store`);
-    ``record_play`` is called with each finished play (the host records it)."""
+    the high scores (a :class:`Purse`); ``record_play`` is called with each finished play (the
+    host records it)."""
 
     config: Any
     songs_folder: Path
     songs: list[Song]
     credits: Any
-    scores: Any
     seed: int = 0
     record_play: Any = None
     rng: random.Random = field(init=False)

@@ -279,7 +279,7 @@ class Results(_Screen):
 
     def enter(self, cabinet: Cabinet, now_s: float) -> None:
         super().enter(cabinet, now_s)
-        cabinet.high_score_rank = cabinet.scores.high_score_rank(cabinet.song.id,
+        cabinet.high_score_rank = cabinet.credits.high_score_rank(cabinet.song.id,
                                                                   cabinet.result.score)
 
     def action(self, cabinet: Cabinet, action: Action, now_s: float) -> str | None:
@@ -329,7 +329,7 @@ class NameEntry(_Screen):
 
     def _save(self, cabinet: Cabinet, now_s: float) -> str:
         name = self.text.strip() or "?"
-        cabinet.scores.add_high_score(cabinet.song.id, name, cabinet.result.score, now_s)
+        cabinet.credits.add_high_score(cabinet.song.id, name, cabinet.result.score, now_s)
         cabinet.names.append(name)
         return "done"
 
@@ -403,6 +403,10 @@ class GameOver(_Screen):
 
     name = "game_over"
 
+    def enter(self, cabinet: Cabinet, now_s: float) -> None:
+        super().enter(cabinet, now_s)
+        cabinet.credits.end_game(now_s)
+
     def action(self, cabinet: Cabinet, action: Action, now_s: float) -> str | None:
         super().action(cabinet, action, now_s)
         if action is Action.START and cabinet.credits.can_start():
@@ -431,7 +435,7 @@ def _after_name(cabinet: Cabinet) -> str:
 
 
 def _after_song(cabinet: Cabinet) -> str:
-    return "select" if cabinet.credits.stages_left > 0 else "game_over"
+    return "select" if cabinet.credits.has_stages() else "game_over"
 
 
 # Where each screen's outcome leads: the whole flow of the game.
