@@ -58,8 +58,17 @@ class OriginFollower:
         self._held_m = np.zeros((len(MARKERS), 3))
         self._known = np.zeros(len(MARKERS), dtype=bool)
 
-    def update(self, markers_m: np.ndarray, visible: np.ndarray) -> np.ndarray:
+    def hold(self, markers_m: np.ndarray, visible: np.ndarray) -> None:
+        """Take a frame's markers (cheap: the origin is worked out only when asked for)."""
         visible = np.asarray(visible, bool)
         self._held_m[visible] = np.asarray(markers_m, float)[visible]
         self._known |= visible
+
+    @property
+    def origin_m(self) -> np.ndarray:
         return _weighted_origin(self._held_m, self._known)
+
+    def update(self, markers_m: np.ndarray, visible: np.ndarray) -> np.ndarray:
+        """Take a frame and give the origin after it."""
+        self.hold(markers_m, visible)
+        return self.origin_m

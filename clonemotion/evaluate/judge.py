@@ -119,6 +119,11 @@ def _flashes(key: KeyPosture, best: np.ndarray, best_error: np.ndarray, best_off
     return flashes
 
 
+def _nothing_yet(count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A key's best distances, errors and offsets before any frame of its window."""
+    return np.full(count, np.nan), np.full((count, 3), np.nan), np.zeros(count)
+
+
 def moment_score(flashes: list[Flash]) -> float:
     """Mean points of the seen judgements so far, 0-100 (100 before any is made)."""
     seen = [flash.tier.points for flash in flashes if flash.tier is not Tier.UNSEEN]
@@ -135,6 +140,8 @@ class MomentJudge:
         self.flashes: list[Flash] = []
         self._origin = OriginFollower()
         self._next = 0  # first key not yet decided
+        self._columns = [np.array([MARKERS.index(name) for name in key.markers])
+                         for key in chart.keys]
         self._best: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     @property
@@ -145,19 +152,22 @@ class MomentJudge:
         """Take one frame (times increasing); return the flashes of keys decided by it."""
         markers_m = np.asarray(markers_m, float)
         visible = np.asarray(visible, bool)
-        body = markers_m - self._origin.update(markers_m, visible)
+        self._origin.hold(markers_m, visible)
         decided = self._decide(t_s)
         keys = self.chart.keys
         index = self._next
+        body = None  # the body frame, worked out only while some key's window is open
         while index < len(keys) and keys[index].t_s - self.window_s <= t_s:
             key = keys[index]
             if t_s <= key.t_s + self.window_s:
-                columns = [MARKERS.index(name) for name in key.markers]
+                if body is None:
+                    body = markers_m - self._origin.origin_m
+                columns = self._columns[index]
                 distance = np.where(visible[columns],
                                     _distances(body[columns], key.targets_m), np.nan)
-                best, error, offset = self._best.setdefault(
-                    index, (np.full(len(columns), np.nan), np.full((len(columns), 3), np.nan),
-                            np.zeros(len(columns))))
+                if index not in self._best:
+                    self._best[index] = _nothing_yet(len(columns))
+                best, error, offset = self._best[index]
                 better = np.isfinite(distance) & ~(distance >= best)
                 best[better] = distance[better]
                 error[better] = (body[columns] - key.targets_m)[better]
@@ -176,8 +186,7 @@ class MomentJudge:
     def _close(self, index: int) -> list[Flash]:
         key = self.chart.keys[index]
         count = len(key.markers)
-        best, error, offset = self._best.pop(
-            index, (np.full(count, np.nan), np.full((count, 3), np.nan), np.zeros(count)))
+        best, error, offset = self._best.pop(index, None) or _nothing_yet(count)
         flashes = _flashes(key, best, error, offset, self.stature_m)
         self.flashes += flashes
         return flashes
@@ -200,8 +209,7 @@ def judge_take(chart: Chart, t_s: np.ndarray, markers_m: np.ndarray, visible: np
         stop = int(np.searchsorted(t_s, key.t_s + window_s, side="right"))
         columns = [MARKERS.index(name) for name in key.markers]
         count = len(columns)
-        best, error, offset = (np.full(count, np.nan), np.full((count, 3), np.nan),
-                               np.zeros(count))
+        best, error, offset = _nothing_yet(count)
         if stop > start:
             window = body[start:stop][:, columns]
             distance = np.where(visible[start:stop][:, columns],

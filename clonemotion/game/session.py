@@ -17,6 +17,7 @@ and its evaluation are then those of that part (the rest of the song is simply n
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -91,10 +92,6 @@ def prepare_chart(song: Song, calibration: BodyCalibration) -> Chart:
     return prepare_play(song, calibration)[1]
 
 
-def _as_recorded(value: np.ndarray | float) -> np.ndarray:
-    return np.asarray(value, dtype=np.float32).astype(np.float64)
-
-
 class Session:
     """A play in progress. ``feed`` frames in time order; ``finish`` once, at the end."""
 
@@ -113,8 +110,8 @@ class Session:
         self._visible: list[np.ndarray] = []
         self._last_t = -np.inf
         self._next_key = 0
-        self._last_seen = np.full(len(MARKERS), np.nan)
-        self._lost = np.zeros(len(MARKERS), dtype=bool)
+        self._last_seen: list[float | None] = [None] * len(MARKERS)
+        self._lost = [False] * len(MARKERS)
         self.late_frames = 0
         self.result: Result | None = None
 
@@ -135,14 +132,14 @@ class Session:
 
     def feed(self, frame: MarkerFrame) -> list[SessionEvent]:
         """Take one tracker frame; return what happened at its time."""
-        t_s = float(_as_recorded(frame.t_s))
-        if not np.isfinite(t_s) or t_s <= self._last_t or self.result is not None:
+        t_s = float(np.float32(frame.t_s))  # as a recording keeps it
+        if not math.isfinite(t_s) or t_s <= self._last_t or self.result is not None:
             self.late_frames += 1
             return []
         self._last_t = t_s
         if not self.start_s <= t_s <= self.end_s:
             return []
-        positions = _as_recorded(frame.positions_m)
+        positions = np.asarray(frame.positions_m).astype(np.float32).astype(np.float64)
         visible = np.asarray(frame.visible, dtype=bool) & np.isfinite(positions).all(axis=1)
         positions[~visible] = np.nan
         self._times.append(t_s)
@@ -155,24 +152,29 @@ class Session:
             events.append(SessionEvent("key", keys[self._next_key].t_s,
                                        key_index=self._next_key))
             self._next_key += 1
-        events += self._watch_markers(t_s, visible)
+        events += self._watch_markers(t_s, visible.tolist())
         return events
 
-    def _watch_markers(self, t_s: float, visible: np.ndarray) -> list[SessionEvent]:
-        self._last_seen[visible] = t_s
-        unseen_for = t_s - np.where(np.isnan(self._last_seen), self._times[0], self._last_seen)
-        events = []
-        for index in np.flatnonzero(~self._lost & ~visible & (unseen_for >= LOST_AFTER_S)):
-            self._lost[index] = True
+    def _watch_markers(self, t_s: float, visible: list[bool]) -> list[SessionEvent]:
+        # Plain Python: for five markers numpy's cost per call outweighs the work.
+        lost, found = [], []
+        first_s = self._times[0]
+        for index, seen in enumerate(visible):
             name = MARKERS[index]
-            events.append(SessionEvent("lost", t_s, name,
-                                       text=f"{MARKER_WORDS[name]} not seen: check the marker"))
-        for index in np.flatnonzero(self._lost & visible):
-            self._lost[index] = False
-            name = MARKERS[index]
-            events.append(SessionEvent("found", t_s, name,
-                                       text=f"{MARKER_WORDS[name]} seen again"))
-        return events
+            if seen:
+                self._last_seen[index] = t_s
+                if self._lost[index]:
+                    self._lost[index] = False
+                    found.append(SessionEvent("found", t_s, name,
+                                              text=f"{MARKER_WORDS[name]} seen again"))
+            elif not self._lost[index]:
+                last_s = self._last_seen[index]
+                if t_s - (first_s if last_s is None else last_s) >= LOST_AFTER_S:
+                    self._lost[index] = True
+                    lost.append(SessionEvent(
+                        "lost", t_s, name, text=f"{MARKER_WORDS[name]} not seen: check the "
+                        "marker"))
+        return lost + found
 
     def finish(self) -> Result:
         """The evaluation of the play (the same Result however often it is asked for)."""
