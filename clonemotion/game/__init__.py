@@ -1,5 +1,7 @@
 """The game: the play itself (:class:`Session`), its recording and replay, and the cabinet."""
 
-from clonemotion.game.session import PlaySetup, Session, SessionEvent, prepare_chart
+from clonemotion.game.clock import FixedStepper, MusicClock
+from clonemotion.game.session import PlaySetup, Session, SessionEvent, prepare_chart, prepare_play
 
-__all__ = ["PlaySetup", "Session", "SessionEvent", "prepare_chart"]
+__all__ = ["FixedStepper", "MusicClock", "PlaySetup", "Session", "SessionEvent",
+           "prepare_chart", "prepare_play"]
