@@ -321,8 +321,9 @@ def test_a_song_list_edited_into_nonsense_is_a_message(cabinet):
     (cabinet.songs_folder / "songlist.toml").write_text("[[song]]\nid = 3\n")
     menu = Driver(cabinet)
     menu.choose("Songs")
-    assert "id must be a song id" in menu.view["message"]
-    assert menu.labels() == ["Reload songs", "Check songs", "Import a song", "Back"]
+    assert "id must be a song id" in menu.view["notice"]
+    assert menu.labels() == ["Back"]
+    assert cabinet.messages == []  # a notice on the page, not a message each frame
 
 
 # -- import -------------------------------------------------------------------------------------

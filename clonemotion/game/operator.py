@@ -218,7 +218,8 @@ def _chooses(action: Action) -> bool:
 
 
 class Menu(Page):
-    """A list of items, rebuilt each time it is shown (values change), ending with Back."""
+    """A list of items, rebuilt each time it is shown (values change), ending with Back. Items
+    that cannot be listed (a song list edited into nonsense) are a notice on the page."""
 
     kind = "menu"
 
@@ -228,9 +229,14 @@ class Menu(Page):
         self._items = items
         self.back = back
         self.cursor = 0
+        self.notice = ""
 
     def items(self, op: Operator) -> list[Item]:
-        return [*self._items(), Item(self.back, op.close)]
+        try:
+            listed, self.notice = self._items(), ""
+        except (CloneMotionError, OSError) as error:
+            listed, self.notice = [], str(error)
+        return [*listed, Item(self.back, op.close)]
 
     def action(self, op: Operator, action: Action, now_s: float) -> None:
         items = self.items(op)
@@ -245,7 +251,7 @@ class Menu(Page):
     def view(self, op: Operator, now_s: float) -> dict:
         items = self.items(op)
         self.cursor = min(self.cursor, len(items) - 1)
-        return {"title": self.title, "cursor": self.cursor,
+        return {"title": self.title, "cursor": self.cursor, "notice": self.notice,
                 "items": [{"label": item.label, "value": item.value} for item in items]}
 
 
@@ -688,11 +694,7 @@ class Operator:
 
     def _song_items(self) -> list[Item]:
         titles = {song.id: song.title for song in self.cabinet.songs}
-        try:
-            entries = self._songs().entries
-        except CloneMotionError as error:
-            self.say(str(error))
-            entries = []
+        entries = self._songs().entries  # unreadable: the page says why (Menu.notice)
         items = [Item(f"{number}. {titles.get(entry.id, entry.id)}",
                       lambda song_id=entry.id: Menu(song_id, lambda: self._one_song(song_id)),
                       "on" if entry.enabled else "off")
