@@ -198,6 +198,16 @@ def build_parser() -> argparse.ArgumentParser:
                         "songs.folder setting)")
     replay.set_defaults(handler=_replay)
 
+    play = commands.add_parser("play", help="run the cabinet: attract loop, coins, songs, "
+                               "results, operator menu")
+    play.add_argument("--headless", action="store_true", help="no window, no sound: the "
+                      "cabinet on a simulated clock, as fast as the CPU allows")
+    play.add_argument("--script", type=Path, help="with --headless: the buttons to press and "
+                      "the dancers to play (see examples/evening.toml)")
+    play.add_argument("--epoch", help="with --headless: the wall-clock time the script starts "
+                      "at, ISO 8601 (default 2026-01-02T18:00:00+00:00), for the bookkeeping")
+    play.set_defaults(handler=_play)
+
     plays = commands.add_parser("plays", help="the recorded plays: list them, or clear them")
     plays_commands = plays.add_subparsers(dest="plays_command", metavar="ACTION", required=True)
     plays_commands.add_parser("list", help="every recorded play, oldest first").set_defaults(
@@ -661,6 +671,42 @@ def _show_result(args: argparse.Namespace, song, session, frames: int, duration_
                     "elapsed_s": round(time.perf_counter() - started, 3)}
         write_atomic(args.json, json.dumps(document, indent=1) + "\n")
     return result
+
+
+def _play(args: argparse.Namespace) -> int:
+    from datetime import datetime
+
+    from clonemotion.game.headless import load_script, run_headless
+    from clonemotion.game.host import open_cabinet
+
+    if not args.headless:
+        raise ConfigError("the cabinet's window (graphics and sound) is not part of this "
+                          "version yet: run `clonemotion play --headless --script FILE`")
+    if args.script is None:
+        raise ConfigError("play --headless needs --script FILE: the buttons to press and the "
+                          "dancers (examples/evening.toml is one)")
+    script = load_script(args.script)
+    try:
+        epoch = datetime.fromisoformat(args.epoch or "2026-01-02T18:00:00+00:00")
+    except ValueError:
+        raise ConfigError(f"--epoch {args.epoch!r} is not an ISO 8601 time such as "
+                          "2026-01-02T18:00:00+00:00") from None
+    if epoch.tzinfo is None:
+        epoch = epoch.astimezone()
+    machine = open_cabinet(args.settings, epoch, seed=script.seed)
+    purse = machine.cabinet.credits
+    try:
+        run_headless(machine, script)
+        store = purse.store
+        print(f"coins {store.coins_total()}, plays {sum(p.plays for p in store.plays_per_song())}"
+              f", credits left {purse.display() or 'none shown (home mode)'}")
+        for song in machine.cabinet.songs:
+            best = store.high_scores(song.id)[:1]
+            if best:
+                print(f"  best {song.id}: {best[0].name} {best[0].score:.0f}")
+    finally:
+        purse.credits.close()
+    return 0
 
 
 def _plays_list(args: argparse.Namespace) -> int:

@@ -298,14 +298,14 @@ class Results(_Screen):
 
 
 class NameEntry(_Screen):
-    """Four characters with left, right and select; start (or the timer) ends it."""
+    """Up to four characters: left and right change the one at the cursor, select moves on
+    (and at the fourth finishes), back goes back one, start (or the timer) ends it."""
 
     name = "name_entry"
 
     def enter(self, cabinet: Cabinet, now_s: float) -> None:
         super().enter(cabinet, now_s)
-        self.letters = [0] * NAME_LENGTH
-        self.position = 0
+        self.letters = [0]
 
     @property
     def text(self) -> str:
@@ -315,14 +315,13 @@ class NameEntry(_Screen):
         super().action(cabinet, action, now_s)
         if action in (Action.LEFT, Action.RIGHT):
             step = -1 if action is Action.LEFT else 1
-            self.letters[self.position] = (self.letters[self.position] + step) % len(
-                NAME_ALPHABET)
+            self.letters[-1] = (self.letters[-1] + step) % len(NAME_ALPHABET)
         elif action is Action.SELECT:
-            if self.position == NAME_LENGTH - 1:
+            if len(self.letters) == NAME_LENGTH:
                 return self._save(cabinet, now_s)
-            self.position += 1
-        elif action is Action.BACK and self.position > 0:
-            self.position -= 1
+            self.letters.append(0)
+        elif action is Action.BACK and len(self.letters) > 1:
+            self.letters.pop()
         elif action is Action.START:
             return self._save(cabinet, now_s)
         return None
@@ -337,7 +336,8 @@ class NameEntry(_Screen):
         return self._save(cabinet, now_s) if now_s - self.entered_s >= NAME_TIMEOUT_S else None
 
     def view(self, cabinet: Cabinet, now_s: float) -> dict:
-        return {**super().view(cabinet, now_s), "name": self.text, "position": self.position,
+        return {**super().view(cabinet, now_s), "name": self.text,
+                "position": len(self.letters) - 1,
                 "time_left_s": max(0.0, NAME_TIMEOUT_S - (now_s - self.entered_s))}
 
 

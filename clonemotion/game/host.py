@@ -1,0 +1,39 @@
+"""Putting a cabinet together from its settings: the songs, the purse on its database, the
+screens and their flow, and the recording of every play. The window host and the headless host
+both start here."""
+
+from __future__ import annotations
+
+from datetime import datetime
+
+from clonemotion.game.cabinet import Cabinet, Purse, enabled_songs, song_length_s
+from clonemotion.game.credits import Credits
+from clonemotion.game.machine import Machine
+from clonemotion.game.playlog import write_play
+from clonemotion.game.states import FLOW, SCREENS
+
+
+def record_play(cabinet: Cabinet, now_s: float) -> None:
+    """Keep a finished play: its folder in ``plays.folder`` (unless ``plays.record`` is off)
+    and its line in the cabinet's database."""
+    purse: Purse = cabinet.credits
+    folder = None
+    if cabinet.config["plays.record"]:
+        folder = write_play(cabinet.config.path("plays.folder"), cabinet.song, cabinet.setup,
+                            cabinet.session, purse.when(now_s)).name
+    practice = cabinet.setup.start_s is not None or cabinet.setup.end_s is not None
+    stages = 0 if practice else purse.stage_cost(song_length_s(cabinet.song))
+    purse.record_play(cabinet.song.id, cabinet.session.finish(), stages, folder, now_s)
+
+
+def open_cabinet(config, epoch: datetime, *, seed: int = 0, operator=None) -> Machine:
+    """The cabinet the settings describe, ready to :meth:`~Machine.begin`. ``epoch`` is the
+    wall-clock time of host time 0 (now, live; a script's start, headless); ``operator`` the
+    operator menu's screen (the cabinet's own by default)."""
+    if operator is None:
+        from clonemotion.game.operator import Operator as operator
+    folder = config.path("songs.folder")
+    purse = Purse(Credits.open(config), epoch)
+    cabinet = Cabinet(config, folder, enabled_songs(folder), purse, seed=seed,
+                      record_play=record_play)
+    return Machine(cabinet, {**SCREENS, "operator": operator}, FLOW)

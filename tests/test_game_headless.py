@@ -1,0 +1,92 @@
+"""`clonemotion play --headless`: the whole cabinet on a simulated clock, driven by a script —
+the shipped evening (coins, three songs, a high score, a practice, a second player, an operator
+change to the song list) runs to its end and leaves its traces where an operator finds them."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+from clonemotion.cli import main
+from clonemotion.errors import ConfigError
+from clonemotion.game.headless import load_script
+from clonemotion.game.store import Store
+from clonemotion.songs import SongList
+
+ROOT = Path(__file__).resolve().parents[1]
+EVENING = ROOT / "examples" / "evening.toml"
+
+
+@pytest.fixture(scope="module")
+def evening(tmp_path_factory):
+    venue = tmp_path_factory.mktemp("venue")
+    shutil.copytree(ROOT / "songs", venue / "songs",
+                    ignore=shutil.ignore_patterns(".cache"))
+    config = venue / "config.toml"
+    config.write_text('[songs]\nfolder = "songs"\n[cabinet]\ncoin_mode = "pay"\n'
+                      'coins_per_credit = 2\n[plays]\nfolder = "plays"\n')
+    return venue, config
+
+
+@pytest.fixture(scope="module")
+def evening_output(evening):
+    import contextlib
+    import io
+
+    venue, config = evening
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["--config", str(config), "play", "--headless", "--script",
+                     str(EVENING)]) == 0
+    return out.getvalue()
+
+
+def test_the_evening_plays_its_songs_and_ends_back_in_the_attract_loop(evening_output):
+    lines = evening_output.splitlines()
+    results = [line for line in lines if "--finished--> results" in line]
+    assert len(results) == 4
+    assert [song in results[k] for k, song in enumerate(
+        ("first-steps", "neon-shuffle", "thunder-stomp", "thunder-stomp"))] == [True] * 4
+    assert any("[high score by ACE]" in line for line in lines)
+    assert any("practice_offer --practice--> practice" in line for line in lines)
+    assert any("game_over --done--> attract" in line for line in lines)
+    assert "operator --leave--> attract" in lines[-4]
+    assert evening_output.rstrip().splitlines()[-3].startswith("coins 4, plays 6")
+
+
+def test_the_evening_leaves_its_records_behind(evening, evening_output):
+    venue, _ = evening
+    assert SongList.load(venue / "songs").ids(enabled_only=True) == ["first-steps",
+                                                                     "neon-shuffle"]
+    with Store(venue / "cabinet.sqlite") as store:
+        assert store.integrity_check() == []
+        assert store.coins_total() == 4
+        assert store.high_scores("first-steps")[0].name == "ACE"
+        assert sum(song.plays for song in store.plays_per_song()) == 6
+    plays = sorted((venue / "plays").iterdir())
+    assert len(plays) == 6
+    assert main(["--config", str(venue / "config.toml"), "replay", "--play",
+                 str(plays[0])]) == 0
+
+
+def test_a_script_with_a_mistake_names_the_file_and_the_press(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[press]]\nt_s = 3\naction = "kick"\n')
+    with pytest.raises(ConfigError, match=r"bad.toml: press 1 needs an action \(coin, start"):
+        load_script(bad)
+    bad.write_text('[[press]]\non = "select"\nt_s = 3\naction = "start"\n')
+    with pytest.raises(ConfigError, match="either t_s"):
+        load_script(bad)
+    bad.write_text('[[players]]\nstature_m = 4.0\n')
+    with pytest.raises(ConfigError, match="not a person's"):
+        load_script(bad)
+    bad.write_text("tempo = 3\n")
+    with pytest.raises(ConfigError, match="unknown keys tempo"):
+        load_script(bad)
+
+
+def test_play_without_headless_says_what_this_version_offers(capsys):
+    assert main(["play"]) == 1
+    assert "--headless" in capsys.readouterr().err
