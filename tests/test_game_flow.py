@@ -220,7 +220,7 @@ def test_a_whole_game_song_results_name_entry_and_game_over(songs):
     machine.action(Action.RIGHT, t + 1.5)
     machine.action(Action.RIGHT, t + 1.6)   # A -> C
     machine.action(Action.START, t + 2.0)
-    assert scores.added == [(song.id, "BCAA", result.score)]
+    assert scores.added == [(song.id, "BC", result.score)]
     assert machine.state.name in ("practice_offer", "select")
 
 
