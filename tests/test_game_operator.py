@@ -454,13 +454,15 @@ def test_a_judge_window_set_by_hand_is_shown_and_kept_unless_changed(cabinet):
 def test_tracker_choice_offers_what_the_setting_accepts(cabinet):
     menu = Driver(cabinet)
     menu.choose("Tracker")
-    menu.choose("Tracker")
+    menu.choose("Tracker source")
+    assert menu.view["title"] == "Tracker source"
     accepted = [s for s in SETTINGS if s.name == "tracker.source"][0]
     assert menu.view["options"] == [name for name in ("auto", "usb", "natnet", "camera",
                                                       "replay", "synthetic")
                                     if accepted.check(name) is None]
     menu.pick("synthetic")
     assert cabinet.config["tracker.source"] == "synthetic"
+    assert menu.view["items"][0] == {"label": "Tracker source", "value": "synthetic"}
 
 
 def test_a_settings_file_broken_by_hand_is_a_message_and_is_left_alone(cabinet):
@@ -681,3 +683,16 @@ def test_clearing_the_bookkeeping_asks_and_keeps_the_credits(cabinet):
     assert menu.view["message"] == "bookkeeping cleared"
     menu.choose("Bookkeeping")
     assert menu.view["lines"][0].startswith("Coins since 2026-12-16 21:")
+
+
+def test_a_settings_file_that_cannot_be_written_is_a_message(cabinet, tmp_path):
+    elsewhere = tmp_path / "gone"
+    elsewhere.mkdir()
+    shutil.copy(cabinet.config.source, elsewhere / "config.toml")
+    cabinet.config = load_config(elsewhere / "config.toml")
+    shutil.rmtree(elsewhere)  # the settings' folder unmounted under the running cabinet
+    menu = Driver(cabinet)
+    menu.choose("Judge")
+    menu.pick("easy")
+    assert menu.view["message"].startswith(f"cannot write {elsewhere / 'config.toml'}")
+    assert cabinet.config["evaluation.judge_window_s"] == 0.2

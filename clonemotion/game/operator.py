@@ -576,7 +576,7 @@ class Operator:
         """A tracker frame (or a source's status), for the tracker test."""
         self.cabinet, self.now_s = cabinet, now_s
         if self.unlocked:
-            self.pages[-1].frame(self, frame, now_s)
+            self._guarded(lambda: self.pages[-1].frame(self, frame, now_s))
         return None
 
     def view(self, cabinet: Any, now_s: float) -> dict:
@@ -816,7 +816,7 @@ class Operator:
         diagnose = self._diagnose
         if diagnose is None:
             from clonemotion.tracking.doctor import diagnose
-        return [self._choice("Tracker", "tracker.source", sources),
+        return [self._choice("Tracker source", "tracker.source", sources),
                 Item("Tracker test", TrackerTest),
                 Item("Devices (USB, cameras, audio)",
                      lambda: Lines("Devices", diagnose(self._config)))]
