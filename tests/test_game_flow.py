@@ -4,6 +4,8 @@ the headless evening."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+from datetime import UTC
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +14,7 @@ import pytest
 from clonemotion.body.calibrate import calibration_pose
 from clonemotion.config import defaults
 from clonemotion.game.cabinet import Cabinet, enabled_songs, song_length_s
+from clonemotion.game.credits import CreditRules
 from clonemotion.game.machine import Action, Machine
 from clonemotion.game.states import (
     ATTRACT_SCREENS,
@@ -20,6 +23,7 @@ from clonemotion.game.states import (
     SCREENS,
     SELECT_TIMEOUT_S,
 )
+from clonemotion.game.store import Store
 from clonemotion.kinematics.body import Body
 from clonemotion.tracking.frame import MarkerFrame
 
@@ -255,12 +259,14 @@ def test_the_flow_names_only_screens_that_exist():
         assert callable(target) or target in SCREENS or target == "operator"
 
 
-def finish_song(machine):
+def finish_song(machine, press=True):
+    """Play the song out (standing still) and, with ``press``, leave its results."""
     song = machine.cabinet.song
     start = machine.transitions[-1].t_s
     run(machine, start + 2.0 + song_length_s(song) + 1.5, frames=standing_still)
     assert machine.state.name == "results"
-    machine.action(Action.START, machine.transitions[-1].t_s + 0.5)
+    if press:
+        machine.action(Action.START, machine.transitions[-1].t_s + 0.5)
 
 
 def test_practice_then_the_last_stage_then_a_continue_without_calibrating(songs):
@@ -302,3 +308,91 @@ def test_game_over_times_out_to_the_attract_loop_and_forgets_the_player(songs):
     assert machine.state.name == "game_over"
     run(machine, machine.transitions[-1].t_s + 10.5)
     assert machine.state.name == "attract" and machine.cabinet.player is None
+
+
+# --- with the cabinet's real purse on a database ----------------------------------------------
+
+def real_machine(songs, tmp_path, mode, coins_per_credit=1):
+    from datetime import datetime
+
+    from clonemotion.config import parse_config
+    from clonemotion.game.cabinet import Purse
+    from clonemotion.game.credits import Credits
+
+    config = parse_config(f'[cabinet]\ncoin_mode = "{mode}"\ncoins_per_credit = '
+                          f'{coins_per_credit}\n[plays]\nrecord = false\n')
+    purse = Purse(Credits(Store(tmp_path / "cabinet.sqlite"), CreditRules.from_config(config)),
+                  datetime(2026, 12, 16, 20, 0, tzinfo=UTC))
+    machine = Machine(Cabinet(config, SONGS, list(songs), purse), {**SCREENS,
+                                                                   "operator": Operator}, FLOW)
+    machine.begin(0.0)
+    return machine
+
+
+@pytest.mark.parametrize(("mode", "shown_after_coin", "starts_without_coin"), [
+    ("home", "", True), ("free", "FREE PLAY", True), ("pay", "CREDITS 0  1/2", False)])
+def test_coin_up_in_each_coin_mode(songs, tmp_path, mode, shown_after_coin, starts_without_coin):
+    machine = real_machine(songs, tmp_path, mode, coins_per_credit=2)
+    machine.action(Action.COIN, 1.0)
+    assert machine.view(1.0)["credits"] == shown_after_coin
+    machine.action(Action.START, 2.0)
+    assert (machine.state.name == "calibration") == starts_without_coin
+    if not starts_without_coin:
+        machine.action(Action.COIN, 3.0)
+        assert machine.view(3.0)["credits"] == "CREDIT 1  0/2"
+        machine.action(Action.START, 4.0)
+        assert machine.state.name == "calibration"
+        assert machine.view(4.0)["credits"] == "CREDITS 0  0/2"
+    assert machine.cabinet.credits.store.coins_total() == (1 if starts_without_coin else 2)
+
+
+def test_a_long_song_costs_more_stages_and_the_last_stage_ends_the_game(songs, tmp_path):
+    machine = real_machine(songs, tmp_path, "free")
+    machine.cabinet.credits.credits.rules = replace(
+        machine.cabinet.credits.credits.rules, songs_per_credit=2, long_song_s=60.0)
+    machine.action(Action.START, 1.0)
+    run(machine, 4.0, frames=t_pose)
+    assert machine.cabinet.credits.stages_left == 2
+    machine.action(Action.SELECT, 5.0)  # every bundled song is over 60 s: two stages
+    assert machine.cabinet.credits.stages_left == 0
+    finish_song(machine)
+    assert machine.state.name == "name_entry"  # a first score on a new cabinet is the best
+    machine.action(Action.START, machine.transitions[-1].t_s + 0.5)
+    machine.action(Action.BACK, machine.transitions[-1].t_s + 0.5)
+    assert machine.state.name == "game_over"
+
+
+def reach(songs, screen):
+    """A machine showing ``screen``, got there by the buttons a player would press."""
+    if screen == "attract":
+        return cabinet_machine(songs)
+    if screen == "calibration":
+        machine = cabinet_machine(songs)
+        machine.action(Action.COIN, 1.0)
+        machine.action(Action.START, 2.0)
+        return machine
+    machine = a_game_started(songs)
+    if screen == "select":
+        return machine
+    machine.cabinet.credits.stages_left = 1
+    machine.action(Action.SELECT, 6.0)
+    if screen == "play":
+        return machine
+    finish_song(machine, press=screen != "results")
+    if screen in ("results", "name_entry"):
+        return machine
+    machine.action(Action.START, machine.transitions[-1].t_s + 0.5)  # the name
+    machine.action(Action.BACK, machine.transitions[-1].t_s + 0.5)  # no practice
+    return machine
+
+
+@pytest.mark.parametrize("screen", ["attract", "calibration", "select", "play", "results",
+                                    "name_entry", "game_over"])
+def test_the_service_key_works_from_every_screen_and_leads_back_to_attract(songs, screen):
+    machine = reach(songs, screen)
+    assert machine.state.name == screen
+    now = max([t.t_s for t in machine.transitions] + [getattr(machine, "ticked_s", 0.0)])
+    machine.action(Action.SERVICE, now + 0.5)
+    assert machine.state.name == "operator"
+    machine.action(Action.BACK, now + 1.0)
+    assert machine.state.name == "attract"
