@@ -396,3 +396,16 @@ def test_the_service_key_works_from_every_screen_and_leads_back_to_attract(songs
     assert machine.state.name == "operator"
     machine.action(Action.BACK, now + 1.0)
     assert machine.state.name == "attract"
+
+
+def test_a_hand_held_up_on_the_wheel_chooses_the_song(songs):
+    from clonemotion.game.gestures import Gestures
+
+    machine = a_game_started(songs)
+    machine.gestures = Gestures()
+    _, markers = calibration_pose(Body.from_stature(1.66), elevation_rad=0.2)
+    hand_up = markers.copy()
+    hand_up[2] = markers[0] + [0.1, 0.25, 0.0]  # the right hand above the head
+    for now in np.arange(5.0, 6.5, 1 / 60):
+        machine.frame(MarkerFrame(float(now), hand_up, np.ones(5, dtype=bool)), float(now))
+    assert names(machine)[-1] == ("select", "chosen", "play")

@@ -8,6 +8,7 @@ from datetime import datetime
 
 from clonemotion.game.cabinet import Cabinet, Purse, enabled_songs, song_length_s
 from clonemotion.game.credits import Credits
+from clonemotion.game.gestures import Gestures
 from clonemotion.game.machine import Machine
 from clonemotion.game.playlog import write_play
 from clonemotion.game.states import FLOW, SCREENS
@@ -36,4 +37,7 @@ def open_cabinet(config, epoch: datetime, *, seed: int = 0, operator=None) -> Ma
     purse = Purse(Credits.open(config), epoch)
     cabinet = Cabinet(config, folder, enabled_songs(folder), purse, seed=seed,
                       record_play=record_play)
-    return Machine(cabinet, {**SCREENS, "operator": operator}, FLOW)
+    machine = Machine(cabinet, {**SCREENS, "operator": operator}, FLOW)
+    if config["input.gestures"]:
+        machine.gestures = Gestures()
+    return machine

@@ -78,6 +78,7 @@ class Machine:
     service_state: str = "operator"
     transitions: list[Transition] = field(default_factory=list)
     state: State | None = None
+    gestures: Any = None  # turns tracker frames into actions on the screens that do not watch
 
     def begin(self, now_s: float) -> None:
         self._enter(self.start, now_s)
@@ -119,10 +120,14 @@ class Machine:
         self._follow(self.state.tick(self.cabinet, now_s), now_s)
 
     def frame(self, frame: Any, now_s: float) -> None:
-        """A tracker frame (host time), for the screens that watch the player."""
+        """A tracker frame (host time): the screens that watch the player take it; on the
+        others it may be a gesture (a hand held up, a step aside) that acts as a button."""
         watch = getattr(self.state, "frame", None)
         if watch is not None:
             self._follow(watch(self.cabinet, frame, now_s), now_s)
+        elif self.gestures is not None:
+            for action in self.gestures.update(frame):
+                self.action(action, now_s)
 
     @property
     def watching(self) -> bool:
