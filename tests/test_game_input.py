@@ -175,3 +175,38 @@ def test_an_unknown_key_name_is_a_config_error(text, phrase):
 def test_bad_input_settings_are_refused_when_the_file_is_read(text, phrase):
     with pytest.raises(ConfigError, match=phrase):
         parse_config(text, "cabinet.toml")
+
+
+def test_left_and_right_repeat_while_held_and_stop_on_release():
+    inputs = mapper()
+    t = {"press": 1.0, "first_repeat": 1.5, "second_repeat": 1.65, "release": 1.7}
+    assert inputs.actions([key("right")], t["press"]) == [Action.RIGHT]
+    assert inputs.actions([], 1.4) == []
+    assert inputs.actions([], t["first_repeat"]) == [Action.RIGHT]
+    assert inputs.actions([], 1.6) == []
+    assert inputs.actions([], t["second_repeat"]) == [Action.RIGHT]
+    assert inputs.actions([key("right", down=False)], t["release"]) == []
+    assert inputs.actions([], 3.0) == []
+
+
+def test_a_stall_gives_one_repeat_not_a_burst():
+    inputs = mapper()
+    inputs.actions([hat(-1)], 0.0)
+    assert inputs.actions([], 5.0) == [Action.LEFT]
+    assert inputs.actions([hat(0)], 5.05) == []
+    assert inputs.actions([], 6.0) == []
+
+
+def test_select_start_and_back_do_not_repeat():
+    inputs = mapper()
+    inputs.actions([key("space"), key("return"), button(1)], 0.0)
+    assert inputs.actions([], 2.0) == []
+
+
+def test_a_held_stick_repeats_and_turning_it_over_starts_again():
+    inputs = mapper()
+    assert inputs.actions([axis(-0.9)], 0.0) == [Action.LEFT]
+    assert inputs.actions([], 0.5) == [Action.LEFT]
+    assert inputs.actions([axis(0.9)], 0.55) == [Action.RIGHT]  # straight over to the right
+    assert inputs.actions([], 0.7) == []  # the left repeat went with the left push
+    assert inputs.actions([], 1.05) == [Action.RIGHT]

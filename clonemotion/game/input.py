@@ -7,9 +7,10 @@ and ``key``, ``button``, ``value`` or ``axis`` as the type has), so the mapping 
 plain stand-ins. pygame is imported only where key names are turned into key codes
 (:meth:`InputMapper.from_config`) and joysticks are opened (:func:`open_joysticks`).
 
-Actions come when a button goes down; holding it does not repeat. The coin is the exception
-that needs time: :class:`Debouncer` decides when a closure of the coin switch is a coin.
-Time is an argument (``now_s``), as everywhere in the game.
+Actions come when a button goes down. Held, LEFT and RIGHT repeat (after ``REPEAT_DELAY_S``,
+every ``REPEAT_EVERY_S``: running down a PIN digit or a wheel of songs); the others do not.
+The coin is the other action that needs time: :class:`Debouncer` decides when a closure of the
+coin switch is a coin. Time is an argument (``now_s``), as everywhere in the game.
 """
 
 from __future__ import annotations
@@ -25,6 +26,9 @@ from clonemotion.game.machine import Action
 
 AXIS_PRESS = 0.5  # a stick pushed past half-way is a press ...
 AXIS_RELEASE = 0.25  # ... and released once back within a quarter (no chatter at the edge)
+REPEAT_DELAY_S = 0.5
+REPEAT_EVERY_S = 0.15
+REPEATING = (Action.LEFT, Action.RIGHT)
 
 
 @dataclass
@@ -101,8 +105,9 @@ class InputMapper:
         self.axis = axis
         self.coin = coin if coin is not None else Debouncer()
         self._coin_held: set[tuple] = set()
-        self._stick: dict[Any, int] = {}  # joystick -> -1, 0 or +1 where its axis is now
+        self._stick: dict[tuple, int] = {}  # a joystick's axis: -1, 0 or +1, where it is
         self._hat: dict[Any, int] = {}
+        self._held: dict[tuple, list] = {}  # source -> [action, when it next repeats]
 
     @classmethod
     def from_config(cls, config: Any) -> InputMapper:
@@ -138,17 +143,22 @@ class InputMapper:
             elif kind == self.types.hat:
                 value = getattr(event, "value", (0, 0))
                 x = int(value[0]) if value else 0
-                self._direction(self._hat, (_joystick(event), getattr(event, "hat", 0)), x, out)
+                self._direction(self._hat, ("hat", _joystick(event), getattr(event, "hat", 0)),
+                                x, now_s, out)
             elif kind == self.types.axis and self.axis >= 0 \
                     and getattr(event, "axis", None) == self.axis:
                 joystick = _joystick(event)
                 value = float(getattr(event, "value", 0.0))
-                side = self._stick.get(joystick, 0)
+                side = self._stick.get(("axis", joystick), 0)
                 if abs(value) >= AXIS_PRESS:
                     side = 1 if value > 0 else -1
                 elif abs(value) <= AXIS_RELEASE:
                     side = 0
-                self._direction(self._stick, joystick, side, out)
+                self._direction(self._stick, ("axis", joystick), side, now_s, out)
+        for held in self._held.values():
+            if now_s >= held[1]:  # one repeat a call at most: no burst after a stall
+                out.append(held[0])
+                held[1] = now_s + REPEAT_EVERY_S
         if self.coin.poll(now_s):
             out.append(Action.COIN)
         return out
@@ -160,6 +170,10 @@ class InputMapper:
         if action is not Action.COIN:
             if down:
                 out.append(action)
+                if action in REPEATING:
+                    self._held[source] = [action, now_s + REPEAT_DELAY_S]
+            else:
+                self._held.pop(source, None)
             return
         # Several switches may be wired as coin (a key and a button): the line is closed
         # while any of them is.
@@ -173,12 +187,17 @@ class InputMapper:
             if not self._coin_held and self.coin.release(now_s):
                 out.append(Action.COIN)
 
-    @staticmethod
-    def _direction(where: dict, source: Any, side: int, out: list[Action]) -> None:
+    def _direction(self, where: dict, source: tuple, side: int, now_s: float,
+                   out: list[Action]) -> None:
         was = where.get(source, 0)
         where[source] = side
-        if side != was and side != 0:
-            out.append(Action.LEFT if side < 0 else Action.RIGHT)
+        if side == was:
+            return
+        self._held.pop(source, None)
+        if side != 0:
+            action = Action.LEFT if side < 0 else Action.RIGHT
+            out.append(action)
+            self._held[source] = [action, now_s + REPEAT_DELAY_S]
 
 
 def _joystick(event: Any) -> Any:
