@@ -737,7 +737,7 @@ def _plays_clear(args: argparse.Namespace) -> int:
 
 def _record(args: argparse.Namespace) -> int:
     from clonemotion.tracking.c3d import write_marker_c3d
-    from clonemotion.tracking.registry import collect, make_source, on_grid, sample_rate_hz
+    from clonemotion.tracking.registry import collect, on_grid, open_source, sample_rate_hz
 
     if args.seconds is not None and not args.seconds > 0:
         raise ConfigError(f"--seconds {args.seconds:g}: give a positive number of seconds")
@@ -750,8 +750,7 @@ def _record(args: argparse.Namespace) -> int:
 
         folder = Path(args.song) if Path(args.song).is_dir() else _song_folder(args, args.song)
         motion = reference_motion(load_song(folder, check_media=False))
-    source = make_source(args.settings, args.source, motion=motion)
-    source.open()
+    source = open_source(args.settings, args.source, motion=motion)
     print(f"recording from {source.name}"
           + (f" for {args.seconds:g} s" if args.seconds else "; Ctrl-C stops") + " ...",
           file=sys.stderr, flush=True)

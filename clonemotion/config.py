@@ -55,11 +55,12 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("songs", "max_file_mb", int, 50,
             "Largest file, in MB, that `songs add` copies from removable media.",
             _between(1, 2000)),
-    Setting("tracker", "source", str, "usb",
-            "Where the markers come from: usb (a tracker of docs/usb-tracker-protocol.md), "
-            "natnet (OptiTrack Motive), replay (a C3D recording), synthetic (the virtual "
-            "dancer) or camera (not available yet).",
-            _one_of("usb", "camera", "natnet", "replay", "synthetic")),
+    Setting("tracker", "source", str, "auto",
+            "Where the markers come from: auto (the first of usb and natnet that answers), "
+            "usb (a tracker of docs/usb-tracker-protocol.md), natnet (OptiTrack Motive), "
+            "replay (a C3D recording), synthetic (the virtual dancer: demo mode) or camera "
+            "(not available yet).",
+            _one_of("auto", "usb", "camera", "natnet", "replay", "synthetic")),
     Setting("tracker", "rate_hz", int, 120,
             "Samples per second asked of the tracker (usb) and assumed by the labeling; 0 "
             "keeps the device's own rate.", _between(0, 1000)),

@@ -34,8 +34,8 @@ def settings(text: str = ""):
 # --- choosing sources ------------------------------------------------------------------------
 
 def test_usb_is_built_from_the_settings_behind_the_labeling():
-    config = settings("[tracker]\nusb_vendor_id = 0x1234\nusb_product_id = 0x4242\n"
-                      "usb_serial = 'CM-9'\nrate_hz = 200\n[labeling]\nconfirm_frames = 7\n"
+    config = settings("[tracker]\nsource = 'usb'\nusb_vendor_id = 0x1234\n"
+                      "usb_product_id = 0x4242\nusb_serial = 'CM-9'\nrate_hz = 200\n[labeling]\nconfirm_frames = 7\n"
                       "noise_mm = 5.0\n")
     source = registry.make_source(config)
     assert source.name == "usb (labelled)"
@@ -263,7 +263,8 @@ def test_record_errors_are_one_line(tmp_path, capsys, argv, phrase):
 # --- doctor ----------------------------------------------------------------------------------
 
 def test_doctor_lists_trackers_cameras_audio_and_settings():
-    config = settings("[tracker]\nusb_product_id = 0x4242\nusb_serial = 'CM-2'\n")
+    config = settings("[tracker]\nsource = 'usb'\nusb_product_id = 0x4242\n"
+                      "usb_serial = 'CM-2'\n")
     backend = FakeBackend(FakeTracker(product_id=0x4242, serial="CM-1"),
                           FakeTracker(product_id=0x4242, serial="CM-2"),
                           FakeTracker(vendor_id=0x0483, product_id=0x5740))
@@ -285,6 +286,7 @@ def test_doctor_says_when_the_tracker_is_absent_and_when_libusb_is_missing(monke
     lines = doctor.diagnose(settings(), usb_backend=FakeBackend(), cameras=lambda: [],
                             audio_outputs=lambda: ["Speakers"])
     assert any("is not plugged in" in line for line in lines)
+    assert any("play the demo" in line for line in lines)  # the default source is auto
 
     def no_backend(**_):
         raise usb.core.NoBackendError("No backend available")
@@ -310,3 +312,30 @@ def test_the_doctor_command_runs(capsys, monkeypatch):
     assert main(["doctor"]) == 0
     out = capsys.readouterr().out
     assert "tracker source:" in out and "audio outputs:\n  Dummy" in out
+
+
+def test_auto_opens_the_usb_tracker_when_one_is_plugged_in():
+    backend = FakeBackend(FakeTracker())
+    source = registry.open_source(settings(), backend=backend)
+    try:
+        assert source.name == "usb (labelled)"
+    finally:
+        source.close()
+
+
+def test_auto_with_no_tracker_says_what_each_said_and_offers_the_demo():
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:  # a free port, silent
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    config = settings(f"[tracker]\nnatnet_data_port = {port}\nnatnet_multicast = ''\n"
+                      "natnet_interface = '127.0.0.1'\n"
+                      "marker_map = { head = 'P:1', left_hand = 'P:2', right_hand = 'P:3',"
+                      " left_foot = 'P:4', right_foot = 'P:5' }\n")
+    with pytest.raises(TrackerError) as caught:
+        registry.open_source(config, backend=FakeBackend(), probe_s=0.1)
+    text = str(caught.value)
+    assert text.startswith("no tracker answered (usb: ")
+    assert "natnet: no frame from Motive within 0.1 s" in text
+    assert 'tracker.source = "synthetic"' in text

@@ -32,6 +32,10 @@ def diagnose(config, *, usb_backend=None, cameras: Callable[[], list[str]] | Non
     lines += usb_lines(config, usb_backend)
     lines += _listed("cameras", cameras or list_cameras)
     lines += _listed("audio outputs", audio_outputs or list_audio_outputs)
+    if config["tracker.source"] == "auto":
+        lines.append("auto takes the first of: a USB tracker found above, a NatNet server "
+                     "sending frames; with neither, play the demo (tracker.source = "
+                     "\"synthetic\") or connect one")
     return lines
 
 
@@ -55,7 +59,7 @@ def usb_lines(config, backend=None) -> list[str]:
         where = f"bus {device.bus} address {device.address}"
         lines.append(f"  {device.vendor_id:04x}:{device.product_id:04x} {where}, serial "
                      f"{device.serial or '?'}, {device.product or 'unnamed'}{mark}")
-    if config["tracker.source"] == "usb" and not chosen:
+    if config["tracker.source"] in ("usb", "auto") and not chosen:
         lines.append(f"  the configured tracker {vendor:04x}:{product:04x}"
                      + (f" serial {serial!r}" if serial else "") + " is not plugged in "
                      "(or not readable: on Linux a udev rule gives access)")

@@ -20,7 +20,10 @@ import numpy as np
 
 from clonemotion.errors import TrackerError
 
-SOURCE_NAMES = ("usb", "natnet", "replay", "synthetic", "camera")
+SOURCE_NAMES = ("auto", "usb", "natnet", "replay", "synthetic", "camera")
+# What ``auto`` tries, in turn, and how long a NatNet server has to send a frame.
+AUTO_SOURCES = ("usb", "natnet")
+NATNET_PROBE_S = 0.5
 DEFAULT_LABELING_RATE_HZ = 120.0
 
 
@@ -43,6 +46,9 @@ def make_source(config, name: str | None = None, *, motion=None, backend=None,
     that seeds the labeling. Raises :class:`TrackerError` when the source cannot be built.
     """
     name = name or config["tracker.source"]
+    if name == "auto":
+        raise TrackerError("tracker.source = \"auto\" is a choice made when the tracker is "
+                           "opened (open_source), not a source of its own")
     if name not in SOURCE_NAMES:
         raise TrackerError(f"unknown tracker source {name!r}; the sources are "
                            f"{', '.join(SOURCE_NAMES)}")
@@ -80,11 +86,43 @@ def make_source(config, name: str | None = None, *, motion=None, backend=None,
                        "tracker (tracker.source = \"usb\"), natnet, replay or synthetic")
 
 
-def open_source(config, name: str | None = None, **options) -> Any:
-    """:func:`make_source`, opened (its :class:`TrackerError` says what to check)."""
-    source = make_source(config, name, **options)
-    source.open()
-    return source
+def open_source(config, name: str | None = None, *, probe_s: float = NATNET_PROBE_S,
+                **options) -> Any:
+    """:func:`make_source`, opened (its :class:`TrackerError` says what to check). ``auto``
+    opens the first of :data:`AUTO_SOURCES` that answers: a USB tracker that is found, a NatNet
+    server that sends a frame within ``probe_s``; when none does, the error says what each
+    said and offers the demo (``tracker.source = "synthetic"``)."""
+    name = name or config["tracker.source"]
+    if name != "auto":
+        source = make_source(config, name, **options)
+        source.open()
+        return source
+    tried = []
+    for candidate in AUTO_SOURCES:
+        try:
+            source = make_source(config, candidate, **options)
+            source.open()
+        except TrackerError as error:
+            tried.append(f"{candidate}: {error}")
+            continue
+        if candidate != "natnet" or _answers(source, probe_s):
+            return source
+        source.close()
+        tried.append(f"natnet: no frame from Motive within {probe_s:g} s")
+    raise TrackerError("no tracker answered (" + "; ".join(tried) + "). Connect one and check "
+                       "`clonemotion doctor`, or play the demo with tracker.source = "
+                       "\"synthetic\" (the operator menu's Tracker page sets it)")
+
+
+def _answers(source, probe_s: float) -> bool:
+    from clonemotion.tracking.frame import MarkerFrame
+
+    deadline = time.monotonic() + probe_s
+    while time.monotonic() < deadline:
+        if any(isinstance(item, MarkerFrame) for item in source.poll()):
+            return True
+        time.sleep(0.02)
+    return False
 
 
 def labeled(source, rate_hz: float, seed_pose_m: np.ndarray | None = None, config=None):
