@@ -13,7 +13,8 @@ from clonemotion.tracking.c3d import write_marker_c3d
 from clonemotion.tracking.frame import MarkerFrame
 from tests.evaluate_players import SONGS, TRACKER_HZ, setup, take
 
-TENNIS_MAP = "head=LFHD+RFHD+LBHD+RBHD,left_hand=LFIN,right_hand=RFIN,left_foot=LANK,right_foot=RANK"
+TENNIS_MAP = ("head=LFHD+RFHD+LBHD+RBHD,left_hand=LFIN,right_hand=RFIN,left_foot=LANK,"
+              "right_foot=RANK")
 
 
 def recording(path, **options):

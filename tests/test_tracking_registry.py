@@ -35,8 +35,8 @@ def settings(text: str = ""):
 
 def test_usb_is_built_from_the_settings_behind_the_labeling():
     config = settings("[tracker]\nsource = 'usb'\nusb_vendor_id = 0x1234\n"
-                      "usb_product_id = 0x4242\nusb_serial = 'CM-9'\nrate_hz = 200\n[labeling]\nconfirm_frames = 7\n"
-                      "noise_mm = 5.0\n")
+                      "usb_product_id = 0x4242\nusb_serial = 'CM-9'\nrate_hz = 200\n"
+                      "[labeling]\nconfirm_frames = 7\nnoise_mm = 5.0\n")
     source = registry.make_source(config)
     assert source.name == "usb (labelled)"
     inner = source.source
