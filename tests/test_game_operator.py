@@ -250,7 +250,7 @@ def test_the_song_list_shows_every_song_with_whether_it_is_offered(cabinet):
     menu.choose("Songs")
     items = menu.view["items"]
     assert [(i["label"], i["value"]) for i in items[:3]] == [
-        ("1. Alpha Song", "on"), ("2. Bravo Song", "on"), ("3. charlie", "off")]
+        ("1. Alpha Song", "on"), ("2. Bravo Song", "on"), ("3. Charlie Song", "off")]
     assert [i["label"] for i in items[3:]] == ["Reload songs", "Check songs", "Import a song",
                                                 "Back"]
 
@@ -283,7 +283,7 @@ def test_moving_songs_up_and_down(cabinet):
     menu.choose("Move down")
     assert SongList.load(cabinet.songs_folder).ids() == ["alpha", "charlie", "bravo"]
     menu.press(Action.BACK)
-    assert menu.labels()[:3] == ["1. Alpha Song", "2. charlie", "3. Bravo Song"]
+    assert menu.labels()[:3] == ["1. Alpha Song", "2. Charlie Song", "3. Bravo Song"]
 
 
 def test_removing_a_song_asks_first_and_no_keeps_it(cabinet):
@@ -696,3 +696,13 @@ def test_a_settings_file_that_cannot_be_written_is_a_message(cabinet, tmp_path):
     menu.pick("easy")
     assert menu.view["message"].startswith(f"cannot write {elsewhere / 'config.toml'}")
     assert cabinet.config["evaluation.judge_window_s"] == 0.2
+
+
+def test_the_song_list_page_follows_the_file_edited_while_it_is_shown(cabinet):
+    menu = Driver(cabinet)
+    menu.choose("Songs")
+    assert menu.view["items"][1]["value"] == "on"
+    songs = SongList.load(cabinet.songs_folder)
+    songs.set_enabled("bravo", False)
+    songs.save()  # another hand (`clonemotion songs disable bravo`) while the menu is open
+    assert menu.view["items"][1]["value"] == "off"

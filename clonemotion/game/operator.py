@@ -32,6 +32,7 @@ from __future__ import annotations
 import glob
 import hmac
 import textwrap
+import warnings
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -48,7 +49,8 @@ from clonemotion.config import SETTINGS, Config, load_config, parse_config
 from clonemotion.errors import CloneMotionError, ConfigError
 from clonemotion.game.machine import Action
 from clonemotion.kinematics.markers import MARKERS
-from clonemotion.songs import SONG_FILE, SongList
+from clonemotion.songs import SONG_FILE, SONG_LIST_FILE, SongList, load_song
+from clonemotion.songs.library import Entry
 from clonemotion.songs.operator import add_song, check_songs, remove_song
 from clonemotion.tracking.frame import MarkerFrame
 from clonemotion.tracking.source import StatusEvent
@@ -537,6 +539,8 @@ class Operator:
 
     def __init__(self, diagnose: Callable[[Config], list[str]] | None = None) -> None:
         self._diagnose = diagnose
+        self._list_cache: tuple[Any, list[Entry]] | None = None
+        self._titles: dict[str, str] = {}
 
     # -- State ------------------------------------------------------------------------------
 
@@ -690,12 +694,40 @@ class Operator:
     # songs
 
     def _songs(self) -> SongList:
+        """The song list as it is on disk now, for an edit."""
         return SongList.load(self.cabinet.songs_folder)
 
+    def _listed(self) -> list[Entry]:
+        """The song list's entries to show, read again only when the file has changed (a page
+        is described every frame)."""
+        path = Path(self.cabinet.songs_folder) / SONG_LIST_FILE
+        try:
+            stamp = path.stat()
+            key = (stamp.st_ino, stamp.st_mtime_ns, stamp.st_size)
+        except OSError:
+            key = None
+        if self._list_cache is None or self._list_cache[0] != key:
+            self._list_cache = (key, self._songs().entries)
+        return self._list_cache[1]
+
+    def _title(self, song_id: str) -> str:
+        if song_id not in self._titles:
+            offered = {song.id: song.title for song in self.cabinet.songs}
+            title = offered.get(song_id)
+            if title is None:  # not offered: its song.toml says (the media are not checked)
+                try:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        title = load_song(Path(self.cabinet.songs_folder) / song_id,
+                                          check_media=False).title
+                except CloneMotionError:
+                    title = song_id
+            self._titles[song_id] = title
+        return self._titles[song_id]
+
     def _song_items(self) -> list[Item]:
-        titles = {song.id: song.title for song in self.cabinet.songs}
-        entries = self._songs().entries  # unreadable: the page says why (Menu.notice)
-        items = [Item(f"{number}. {titles.get(entry.id, entry.id)}",
+        entries = self._listed()  # unreadable: the page says why (Menu.notice)
+        items = [Item(f"{number}. {self._title(entry.id)}",
                       lambda song_id=entry.id: Menu(song_id, lambda: self._one_song(song_id)),
                       "on" if entry.enabled else "off")
                  for number, entry in enumerate(entries, start=1)]
@@ -704,14 +736,15 @@ class Operator:
                         Item("Import a song", self._import_menu)]
 
     def _one_song(self, song_id: str) -> list[Item]:
-        songs = self._songs()
-        entry = next((e for e in songs.entries if e.id == song_id), None)
-        if entry is None:
+        entries = self._listed()
+        position = next((k for k, e in enumerate(entries) if e.id == song_id), None)
+        if position is None:
             return []
-        return [Item("Offered", lambda: self._set_enabled(song_id, not entry.enabled),
-                     "on" if entry.enabled else "off"),
+        enabled = entries[position].enabled
+        return [Item("Offered", lambda: self._set_enabled(song_id, not enabled),
+                     "on" if enabled else "off"),
                 Item("Move up", lambda: self._move(song_id, -1),
-                     f"{songs.position(song_id) + 1} of {len(songs.entries)}"),
+                     f"{position + 1} of {len(entries)}"),
                 Item("Move down", lambda: self._move(song_id, +1)),
                 Item("Remove", lambda: Confirm(
                     f"Remove {song_id} from the list and delete its folder?",
@@ -719,6 +752,7 @@ class Operator:
 
     def _edited(self, done: str) -> str:
         """After an edit of the list: the cabinet's songs again."""
+        self._titles = {}
         self.cabinet.reload_songs()
         return f"{done}; {len(self.cabinet.songs)} songs offered"
 
