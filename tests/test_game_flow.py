@@ -84,6 +84,9 @@ class Purse(Coins):
     def add_high_score(self, song_id, name, score, now_s):
         self.added.append((song_id, name, score))
 
+    def top_scores(self, song_id, count):
+        return [(name, score) for song, name, score in self.added if song == song_id][:count]
+
 
 class Operator:
     """The smallest operator menu: back leaves."""
@@ -154,6 +157,8 @@ def test_the_attract_loop_shows_its_screens_in_order_and_round_again(songs):
         t += seconds
         run(machine, t)
     assert seen == [screen for screen, _ in ATTRACT_SCREENS] * 2
+    high_scores_at = sum(seconds for _, seconds in ATTRACT_SCREENS[:3]) + 1.0
+    assert set(machine.view(high_scores_at)["high_scores"]) == {song.id for song in songs}
     assert machine.state.name == "attract" and not machine.transitions
 
 

@@ -97,6 +97,10 @@ class Purse:
     def high_score_rank(self, song_id: str, score: float) -> int | None:
         return self.store.high_score_rank(song_id, score)
 
+    def top_scores(self, song_id: str, count: int) -> list[tuple[str, float]]:
+        """The song's best ``count`` (name, score), best first."""
+        return [(entry.name, entry.score) for entry in self.store.high_scores(song_id)[:count]]
+
     def add_high_score(self, song_id: str, name: str, score: float, now_s: float) -> None:
         self.store.add_high_score(song_id, name, score, self.when(now_s), play_id=self.play_id)
 

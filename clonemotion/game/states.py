@@ -120,9 +120,13 @@ class Attract(_Screen):
         rounds, screen, elapsed = self._screen(now_s)
         every = cabinet.config["cabinet.attract_sound_every"]
         sound = every > 0 and rounds % every == 0
-        return {**super().view(cabinet, now_s), "screen": screen, "screen_s": elapsed,
+        view = {**super().view(cabinet, now_s), "screen": screen, "screen_s": elapsed,
                 "demo_song": self.demo_song.id if self.demo_song and screen == "demo" else None,
                 "sound": sound, "round": rounds}
+        if screen == "high_scores":
+            view["high_scores"] = {song.id: cabinet.credits.top_scores(song.id, 3)
+                                   for song in cabinet.songs}
+        return view
 
 
 class Select(_Screen):
