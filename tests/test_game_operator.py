@@ -663,6 +663,8 @@ def test_bookkeeping_shows_coins_by_day_and_week_and_plays_per_song(cabinet):
     assert lines[0] == "Coins in all: 4"
     assert "  Wed 2026-12-16     2" in lines and "  Tue 2026-12-15     1" in lines
     assert "  2026-W51     3" in lines and "  2026-W50     1" in lines
+    assert "  Mon 0  Tue 2  Wed 2  Thu 0  Fri 0  Sat 0  Sun 0" in lines
+    assert "  21h 4" in lines
     assert "  alpha: 2 plays, 2 stages, best 80, mean 70" in lines
 
 

@@ -484,13 +484,21 @@ def credits_of(cabinet: Any) -> Any:
 
 
 def bookkeeping_lines(store: Any, now: datetime) -> list[str]:
-    """The bookkeeping as lines: coins by day (7) and week (8), plays per song."""
+    """The bookkeeping as lines: coins by day (7) and week (8), by weekday and hour of the day
+    (the venue's busy times), plays per song."""
     since = store.bookkeeping_since()
     lines = [f"Coins since {since:%Y-%m-%d %H:%M}: {store.coins_total()}" if since
              else f"Coins in all: {store.coins_total()}", "", "Coins by day"]
     lines += [f"  {day:%a %Y-%m-%d}  {count:4d}" for day, count in store.coins_by_day(now)]
     lines += ["", "Coins by week"]
     lines += [f"  {week}  {count:4d}" for week, count in store.coins_by_week(now)]
+    weekdays = store.coins_by_weekday()
+    lines += ["", "Coins by weekday"]
+    lines += ["  " + "  ".join(f"{name} {count}" for name, count in zip(
+        ("Mon", "Tue", "Wed", "Thu", "Fri", "Sat", "Sun"), weekdays))]
+    hours = store.coins_by_hour()
+    busy = [f"{hour:02d}h {count}" for hour, count in enumerate(hours) if count]
+    lines += ["", "Coins by hour", "  " + ("  ".join(busy) if busy else "none yet")]
     lines += ["", "Plays per song"]
     plays = store.plays_per_song()
     lines += [f"  {p.song}: {p.plays} plays, {p.stages} stages, best {p.best_score:.0f}, "
