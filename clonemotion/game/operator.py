@@ -16,7 +16,8 @@ page draws: :meth:`Operator.view` describes what to show.
 Settings. A change is written to the settings file the cabinet was started with
 (``config.source``), the operator's comments kept (tomlkit), checked as a whole before it is
 written, written atomically, then read back into ``cabinet.config`` (and the coin rules into
-``cabinet.credits``). A cabinet running on defaults, with no settings file, gets one made at
+``cabinet.credits``). The file is taken as it is on disk at the change, so a hand edit made
+since the start is kept (and takes effect too). A cabinet running on defaults, with no settings file, gets one made at
 ``config.toml`` in the current folder — where the next start looks for it — listing every
 setting with its help, like the project's own; the menu's first page says so before the first
 change.
