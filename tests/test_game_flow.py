@@ -414,3 +414,19 @@ def test_a_hand_held_up_on_the_wheel_chooses_the_song(songs):
     for now in np.arange(5.0, 6.5, 1 / 60):
         machine.frame(MarkerFrame(float(now), hand_up, np.ones(5, dtype=bool)), float(now))
     assert names(machine)[-1] == ("select", "chosen", "play")
+
+
+def test_a_broken_song_is_left_off_the_wheel_and_said_so(tmp_path):
+    import shutil
+
+    songs = tmp_path / "songs"
+    shutil.copytree(SONGS, songs, ignore=shutil.ignore_patterns(".cache"))
+    (songs / "neon-shuffle" / "song.toml").write_text("title = 3\n")
+    problems = []
+    offered = enabled_songs(songs, problems)
+    assert [song.id for song in offered] == ["first-steps", "thunder-stomp"]
+    assert problems and problems[0].startswith("neon-shuffle is not offered: ")
+    from clonemotion.errors import SongError
+
+    with pytest.raises(SongError):
+        enabled_songs(songs)

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from clonemotion.body.calibrate import BodyCalibration
+from clonemotion.errors import CloneMotionError
 from clonemotion.evaluate import Chart, EvaluationSettings, Result
 from clonemotion.game.credits import Credits
 from clonemotion.game.session import PlaySetup, Session, prepare_play
@@ -18,13 +19,20 @@ from clonemotion.motion import Motion
 from clonemotion.songs import Song, SongList, load_song
 
 
-def enabled_songs(folder: Path) -> list[Song]:
-    """The songs the list offers, in its order, checked with their media."""
+def enabled_songs(folder: Path, problems: list[str] | None = None) -> list[Song]:
+    """The songs the list offers, in its order, checked with their media. A song that does not
+    load is left off the wheel, and what is wrong with it added to ``problems`` (without a list
+    to add it to, the error is raised)."""
     songs = []
     for song_id in SongList.load(folder).ids(enabled_only=True):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            songs.append(load_song(folder / song_id))
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                songs.append(load_song(folder / song_id))
+        except CloneMotionError as error:
+            if problems is None:
+                raise
+            problems.append(f"{song_id} is not offered: {error}")
     return songs
 
 
@@ -144,4 +152,5 @@ class Cabinet:
         return self._charts[key]
 
     def reload_songs(self) -> None:
-        self.songs = enabled_songs(self.songs_folder)
+        """Read the song list again; a broken song is left off and said so in ``messages``."""
+        self.songs = enabled_songs(self.songs_folder, self.messages)

@@ -35,8 +35,9 @@ def open_cabinet(config, epoch: datetime, *, seed: int = 0, operator=None) -> Ma
         from clonemotion.game.operator import Operator as operator
     folder = config.path("songs.folder")
     purse = Purse(Credits.open(config), epoch)
-    cabinet = Cabinet(config, folder, enabled_songs(folder), purse, seed=seed,
-                      record_play=record_play)
+    problems: list[str] = []
+    cabinet = Cabinet(config, folder, enabled_songs(folder, problems), purse, seed=seed,
+                      record_play=record_play, messages=problems)
     machine = Machine(cabinet, {**SCREENS, "operator": operator}, FLOW)
     if config["input.gestures"]:
         machine.gestures = Gestures()

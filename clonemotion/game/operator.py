@@ -17,10 +17,10 @@ Settings. A change is written to the settings file the cabinet was started with
 (``config.source``), the operator's comments kept (tomlkit), checked as a whole before it is
 written, written atomically, then read back into ``cabinet.config`` (and the coin rules into
 ``cabinet.credits``). The file is taken as it is on disk at the change, so a hand edit made
-since the start is kept (and takes effect too). A cabinet running on defaults, with no settings file, gets one made at
-``config.toml`` in the current folder — where the next start looks for it — listing every
-setting with its help, like the project's own; the menu's first page says so before the first
-change.
+since the start is kept (and takes effect too). A cabinet running on defaults, with no
+settings file, gets one made at ``config.toml`` in the current folder — where the next start
+looks for it — listing every setting with its help, like the project's own; the menu's first
+page says so before the first change.
 
 Every error a person can cause (a broken song, a settings file edited into nonsense, a full
 disk, a missing USB stick) becomes a message on the screen, never an exception out of the
@@ -762,8 +762,11 @@ class Operator:
     def _edited(self, done: str) -> str:
         """After an edit of the list: the cabinet's songs again."""
         self._titles = {}
+        before = len(self.cabinet.messages)
         self.cabinet.reload_songs()
-        return f"{done}; {len(self.cabinet.songs)} songs offered"
+        problems = self.cabinet.messages[before:]
+        return f"{done}; {len(self.cabinet.songs)} songs offered" + "".join(
+            f"; {problem}" for problem in problems)
 
     def _set_enabled(self, song_id: str, enabled: bool) -> str:
         songs = self._songs()
