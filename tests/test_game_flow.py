@@ -430,3 +430,14 @@ def test_a_broken_song_is_left_off_the_wheel_and_said_so(tmp_path):
 
     with pytest.raises(SongError):
         enabled_songs(songs)
+
+
+def test_the_service_key_during_a_game_ends_it_in_the_store(songs, tmp_path):
+    machine = real_machine(songs, tmp_path, "free")
+    machine.action(Action.START, 1.0)
+    assert machine.cabinet.credits.credits.game is not None
+    machine.action(Action.SERVICE, 2.0)
+    machine.action(Action.BACK, 3.0)
+    assert machine.state.name == "attract"
+    assert machine.cabinet.credits.credits.game is None
+    assert machine.cabinet.credits.store.open_game() is None

@@ -63,6 +63,7 @@ class Attract(_Screen):
     def enter(self, cabinet: Cabinet, now_s: float) -> None:
         super().enter(cabinet, now_s)
         cabinet.player = None
+        cabinet.credits.end_game(now_s)  # one the operator's service key interrupted
         self.demo: Session | None = None
         self.demo_song = None
 
