@@ -18,6 +18,7 @@ from clonemotion.kinematics.markers import MARKERS
 
 ORIGIN_WEIGHTS = np.array([0.5 if name == "head" else 0.25 if name.endswith("foot") else 0.0
                            for name in MARKERS])
+_WEIGHTS = ORIGIN_WEIGHTS.tolist()
 
 
 def _weighted_origin(markers_m: np.ndarray, known: np.ndarray) -> np.ndarray:
@@ -52,21 +53,41 @@ def to_body_frame(markers_m: np.ndarray, origins_m: np.ndarray) -> np.ndarray:
 
 
 class OriginFollower:
-    """The live version of :func:`body_origins_m`: one frame at a time, the same numbers."""
+    """The live version of :func:`body_origins_m`: one frame at a time, the same numbers.
+
+    Plain Python floats: for five markers numpy's cost per call outweighs the arithmetic. The
+    sums run over the markers in order, as numpy's do, so the numbers are the batch's bit for
+    bit (a test holds them equal).
+    """
 
     def __init__(self) -> None:
-        self._held_m = np.zeros((len(MARKERS), 3))
-        self._known = np.zeros(len(MARKERS), dtype=bool)
+        self._held: list[list[float]] = [[0.0, 0.0, 0.0] for _ in MARKERS]
+        self._known = [False] * len(MARKERS)
 
     def hold(self, markers_m: np.ndarray, visible: np.ndarray) -> None:
         """Take a frame's markers (cheap: the origin is worked out only when asked for)."""
-        visible = np.asarray(visible, bool)
-        self._held_m[visible] = np.asarray(markers_m, float)[visible]
-        self._known |= visible
+        seen = np.asarray(visible, bool).tolist()
+        if not any(seen):
+            return
+        rows = np.asarray(markers_m, float).tolist()
+        for index, on in enumerate(seen):
+            if on:
+                self._held[index] = rows[index]
+                self._known[index] = True
 
     @property
     def origin_m(self) -> np.ndarray:
-        return _weighted_origin(self._held_m, self._known)
+        total = x = z = 0.0
+        for index, weight in enumerate(_WEIGHTS):
+            if self._known[index]:
+                total += weight
+                x += self._held[index][0] * weight
+                z += self._held[index][2] * weight
+            else:
+                total += 0.0
+        if total <= 0:
+            return np.zeros(3)
+        return np.array([x / total, 0.0, z / total])
 
     def update(self, markers_m: np.ndarray, visible: np.ndarray) -> np.ndarray:
         """Take a frame and give the origin after it."""
