@@ -40,7 +40,6 @@ without labeled markers takes every finite, non-zero set position as seen.
 from __future__ import annotations
 
 import ipaddress
-import queue
 import socket
 import struct
 import threading
@@ -53,7 +52,7 @@ import numpy as np
 from clonemotion.errors import TrackerError
 from clonemotion.kinematics.markers import MARKERS
 from clonemotion.tracking.frame import MarkerFrame
-from clonemotion.tracking.source import SourceStatus, StatusEvent
+from clonemotion.tracking.source import Mailbox, SourceStatus, StatusEvent
 
 NAT_CONNECT = 0
 NAT_SERVERINFO = 1
@@ -454,8 +453,7 @@ class NatNetSource:
         self._socket: socket.socket | None = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._queue: queue.Queue = queue.Queue()
-        self._arrived = threading.Event()
+        self._mailbox = Mailbox(QUEUE_LIMIT)
         self._last_frame: int | None = None
         self._last_packet_t_s = 0.0
         self._last_keepalive_t_s = -KEEPALIVE_S
@@ -518,17 +516,11 @@ class NatNetSource:
         self._thread.start()
 
     def poll(self) -> list[MarkerFrame | StatusEvent]:
-        self._arrived.clear()
-        items = []
-        while True:
-            try:
-                items.append(self._queue.get_nowait())
-            except queue.Empty:
-                return items
+        return self._mailbox.drain()
 
     def wait(self, timeout_s: float) -> bool:
         """Block until something arrived (or ``timeout_s`` passed); True when it did."""
-        return self._arrived.wait(timeout_s) or not self._queue.empty()
+        return self._mailbox.wait(timeout_s)
 
     def close(self) -> None:
         self._stop.set()
@@ -631,10 +623,4 @@ class NatNetSource:
         self._put(StatusEvent(self._clock(), status, detail))
 
     def _put(self, item) -> None:
-        if self._queue.qsize() >= QUEUE_LIMIT:
-            try:
-                self._queue.get_nowait()
-            except queue.Empty:
-                pass
-        self._queue.put(item)
-        self._arrived.set()
+        self._mailbox.put(item)

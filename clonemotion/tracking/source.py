@@ -13,6 +13,8 @@ that know marker identities deliver ``MarkerFrame`` objects directly.
 from __future__ import annotations
 
 import enum
+import queue
+import threading
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -64,3 +66,37 @@ class MarkerSource(Protocol):
         ...
 
     def close(self) -> None: ...
+
+
+class Mailbox:
+    """What a device's reader thread hands to the game's ``poll()``: first in, first out,
+    bounded (when the game stops polling, the oldest samples go first: ``limit``), with an
+    event for callers that wait."""
+
+    def __init__(self, limit: int = 4096) -> None:
+        self.limit = limit
+        self._queue: queue.Queue = queue.Queue()
+        self._arrived = threading.Event()
+
+    def put(self, item) -> None:
+        if self._queue.qsize() >= self.limit:
+            try:
+                self._queue.get_nowait()
+            except queue.Empty:
+                pass
+        self._queue.put(item)
+        self._arrived.set()
+
+    def drain(self) -> list:
+        """Everything waiting, in order."""
+        self._arrived.clear()
+        items = []
+        while True:
+            try:
+                items.append(self._queue.get_nowait())
+            except queue.Empty:
+                return items
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block until something arrived (or ``timeout_s`` passed); True when it did."""
+        return self._arrived.wait(timeout_s) or not self._queue.empty()

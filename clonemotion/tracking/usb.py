@@ -18,7 +18,6 @@ applies the registration ``[R | t]`` (a ``(3, 4)`` array, metres; identity by de
 from __future__ import annotations
 
 import errno
-import queue
 import threading
 import time
 from collections.abc import Callable
@@ -30,7 +29,7 @@ from clonemotion.errors import TrackerError
 from clonemotion.kinematics.markers import MARKERS
 from clonemotion.tracking import usbproto
 from clonemotion.tracking.frame import MarkerFrame
-from clonemotion.tracking.source import PointCloud, SourceStatus, StatusEvent
+from clonemotion.tracking.source import Mailbox, PointCloud, SourceStatus, StatusEvent
 
 READ_SIZE = 512  # bytes asked per interrupt transfer; the largest report is 430
 READ_TIMEOUT_MS = 100
@@ -131,8 +130,7 @@ class UsbTrackerSource:
         self._clock = clock
         self._reconnect_interval_s = reconnect_interval_s
         self._read_timeout_ms = read_timeout_ms
-        self._queue: queue.Queue = queue.Queue()
-        self._arrived = threading.Event()
+        self._mailbox = Mailbox(QUEUE_LIMIT)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._device = None
@@ -175,18 +173,12 @@ class UsbTrackerSource:
         self._thread.start()
 
     def poll(self) -> list[MarkerFrame | PointCloud | StatusEvent]:
-        self._arrived.clear()
-        items = []
-        while True:
-            try:
-                items.append(self._queue.get_nowait())
-            except queue.Empty:
-                return items
+        return self._mailbox.drain()
 
     def wait(self, timeout_s: float) -> bool:
         """Block until something arrived (or ``timeout_s`` passed); True when it did. For
         callers that have nothing else to do between polls (``clonemotion record``, tests)."""
-        return self._arrived.wait(timeout_s) or not self._queue.empty()
+        return self._mailbox.wait(timeout_s)
 
     def close(self) -> None:
         self._stop.set()
@@ -394,13 +386,7 @@ class UsbTrackerSource:
         self._put(StatusEvent(self._clock(), status, detail))
 
     def _put(self, item) -> None:
-        if self._queue.qsize() >= QUEUE_LIMIT:
-            try:
-                self._queue.get_nowait()
-            except queue.Empty:
-                pass
-        self._queue.put(item)
-        self._arrived.set()
+        self._mailbox.put(item)
 
 
 def _usb_buffer(size: int):
