@@ -241,10 +241,17 @@ def _assign(ref_frames: np.ndarray, player_frames: np.ndarray, rows: np.ndarray,
     matrix = np.full((len(ref_frames), len(player_frames)), 10.0 * scale + 1.0)
     matrix[rows, columns] = costs + 1e-6 * scale * gaps
     chosen_rows, chosen_columns = linear_sum_assignment(matrix)
-    lookup = {(r, c): value for r, c, value in zip(rows, columns, refined)}
-    pairs = [(float(ref_frames[r]), lookup[(r, c)])
-             for r, c in zip(chosen_rows, chosen_columns) if (r, c) in lookup]
-    return np.array(sorted(pairs)).reshape(-1, 2)
+    values = np.full(matrix.shape, np.nan)
+    values[rows, columns] = refined
+    picked = values[chosen_rows, chosen_columns]
+    real = np.isfinite(picked)  # an assignment of a non-candidate pair is no match
+    return _in_order(np.stack([ref_frames[chosen_rows][real].astype(float), picked[real]],
+                              axis=1))
+
+
+def _in_order(pairs: np.ndarray) -> np.ndarray:
+    """Pairs ``(M, 2)`` sorted by their first, then their second column."""
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))].reshape(-1, 2)
 
 
 def fit_limb(t_s: np.ndarray, reference: np.ndarray, player: np.ndarray, seen: np.ndarray,
@@ -274,13 +281,13 @@ def fit_limb(t_s: np.ndarray, reference: np.ndarray, player: np.ndarray, seen: n
                                return_inverse=True)
     refined, costs = _refine(reference, player, pairs[:, 0], pairs[:, 1], fps)
     refined, costs = refined[inverse.ravel()], costs[inverse.ravel()]
-    matches, offset = [], 0
+    matches, offset = [np.empty((0, 2))], 0
     for ref_frames, player_frames, rows, columns in per_axis:
         part = slice(offset, offset + len(rows))
         offset += len(rows)
-        matched = _assign(ref_frames, player_frames, rows, columns, refined[part], costs[part])
-        matches += [(t_s[0] + r / fps, t_s[0] + p / fps) for r, p in matched]
-    matches_s = _consistent(np.array(sorted(matches)).reshape(-1, 2))
+        matches.append(_assign(ref_frames, player_frames, rows, columns, refined[part],
+                               costs[part]))
+    matches_s = _consistent(_in_order(t_s[0] + np.concatenate(matches) / fps))
     warped_t = warp_times(t_s, _increasing(matches_s))
     aligned = np.stack([np.interp(warped_t, t_s, player[:, axis]) for axis in range(3)], axis=1)
     aligned_seen = np.interp(warped_t, t_s, seen.astype(float)) > 0.999
