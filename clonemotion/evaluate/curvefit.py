@@ -27,6 +27,7 @@ them and no difference is measured there.
 
 from __future__ import annotations
 
+import functools
 from bisect import bisect_left
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -77,8 +78,13 @@ def lowpass(curves: np.ndarray, fps: float, cutoff_hz: float = CUTOFF_HZ) -> np.
     """Zero-phase low-pass along frames (axis 0); curves must be finite."""
     if cutoff_hz >= fps / 2 or len(curves) < 16:
         return curves.copy()
-    sos = butter(2, cutoff_hz, fs=fps, output="sos")
-    return sosfiltfilt(sos, curves, axis=0)
+    return sosfiltfilt(_butterworth(float(cutoff_hz), float(fps)), curves, axis=0)
+
+
+@functools.lru_cache(maxsize=16)
+def _butterworth(cutoff_hz: float, fps: float) -> np.ndarray:
+    """The second-order sections of the low-pass (designed once per rate and cut-off)."""
+    return butter(2, cutoff_hz, fs=fps, output="sos")
 
 
 def fill_unseen(t_s: np.ndarray, curves: np.ndarray, seen: np.ndarray) -> np.ndarray:
@@ -197,7 +203,7 @@ def _refine(reference: np.ndarray, player: np.ndarray, ref_frames: np.ndarray,
     segments = player_padded[player_start[:, None] + np.arange(width + steps - 1)]
     sliding = np.lib.stride_tricks.sliding_window_view(segments, width, axis=1)  # (P, L, 3, W)
     # Mean squared difference at each lag = (sum p^2 - 2 sum p r + sum r^2) / (3 W).
-    cross = np.einsum("plcw,pwc->pl", sliding, ref_windows, optimize=True)
+    cross = np.einsum("plcw,pwc->pl", sliding, ref_windows)
     squares = np.cumsum(np.pad((segments ** 2).sum(axis=2), ((0, 0), (1, 0))), axis=1)
     player_energy = squares[:, width:] - squares[:, :-width]
     ref_energy = (ref_windows ** 2).sum(axis=(1, 2))[:, None]
