@@ -11,8 +11,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from clonemotion import __version__
-from clonemotion.config import SETTINGS, config_path, load_config
-from clonemotion.errors import CloneMotionError, ConfigError, SongError, SongWarning
+from clonemotion.config import SETTINGS, config_path, load_config, with_overrides
+from clonemotion.errors import (
+    CalibrationError,
+    CloneMotionError,
+    ConfigError,
+    SongError,
+    SongWarning,
+)
 from clonemotion.runtime import tune_allocator
 
 
@@ -147,8 +153,8 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate_body.add_argument("--hold-s", type=float, default=2.0,
                                 help="how long the pose is held (default: 2 s)")
     calibrate_body.add_argument("--placement", default="joints",
-                                help="where the markers are worn: joints (on the joints) or "
-                                "plug-in-gait (head markers, fingers, ankle bones)")
+                                help="where the markers are worn: joints (on the joints, the "
+                                "default) or plug-in-gait (head markers, fingers, ankle bones)")
     calibrate_body.add_argument("--standing", action="store_true",
                                 help="accept a player standing with the arms down (the arms "
                                 "then follow the height)")
@@ -517,9 +523,18 @@ def _calibrate_body(args: argparse.Namespace) -> int:
     if marker_map is not None and Path(marker_map).is_file():
         marker_map = Path(marker_map).read_text(encoding="utf-8").strip()
     recording = read_marker_c3d(args.markers, marker_map, args.up)
-    calibration = calibrate(recording.t_s, recording.positions_m, recording.visible,
-                            placement=args.placement, start_s=args.start_s,
-                            hold_s=args.hold_s, standing=args.standing)
+    try:
+        calibration = calibrate(recording.t_s, recording.positions_m, recording.visible,
+                                placement=args.placement, start_s=args.start_s,
+                                hold_s=args.hold_s, standing=args.standing)
+    except CalibrationError as error:
+        hints = [] if args.standing else ["--standing accepts a player with the arms down"]
+        if args.start_s is None:
+            hints.append("--start-s says where in the take the pose is held")
+        if args.up is not None:
+            hints.append("check --up (or leave it out: it is detected)")
+        raise CalibrationError(f"{args.markers}: {error}"
+                               + (f" ({'; '.join(hints)})" if hints else "")) from None
     write_body_file(args.out, calibration)
     print(f"wrote {args.out}: a body {calibration.stature_m:.2f} m tall, arm span "
           f"{calibration.arm_span_m:.2f} m, legs {calibration.leg_length_m:.2f} m, facing "
@@ -693,20 +708,23 @@ def _play(args: argparse.Namespace) -> int:
                           "2026-01-02T18:00:00+00:00") from None
     if epoch.tzinfo is None:
         epoch = epoch.astimezone()
-    machine = open_cabinet(args.settings, epoch, seed=script.seed)
+    settings = with_overrides(args.settings, script.settings, f"{args.script} [settings]")
+    machine = open_cabinet(settings, epoch, seed=script.seed)
     purse = machine.cabinet.credits
     try:
-        run_headless(machine, script)
+        run = run_headless(machine, script)
         store = purse.store
-        print(f"coins {store.coins_total()}, plays {sum(p.plays for p in store.plays_per_song())}"
-              f", credits left {purse.display() or 'none shown (home mode)'}")
-        for song in machine.cabinet.songs:
-            best = store.high_scores(song.id)[:1]
+        played = store.plays_per_song()
+        print(f"in the database {store.path}: coins {store.coins_total()}, plays "
+              f"{sum(p.plays for p in played)}; credits now: "
+              f"{purse.display() or 'none shown (home mode)'}")
+        for song in played:
+            best = store.high_scores(song.song)[:1]
             if best:
-                print(f"  best {song.id}: {best[0].name} {best[0].score:.0f}")
+                print(f"  best {song.song}: {best[0].name} {best[0].score:.0f}")
     finally:
         purse.credits.close()
-    return 0
+    return 1 if run.undone else 0
 
 
 def _plays_list(args: argparse.Namespace) -> int:

@@ -326,9 +326,23 @@ def parse_config(text: str, source: str = "<config>") -> Config:
         document = tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"{source}: not valid TOML: {error}") from None
+    values = {s.name: s.default for s in SETTINGS}
+    _apply(document, values, source)
+    return Config(values, source)
+
+
+def with_overrides(config: Config, document: Mapping[str, Any], source: str) -> Config:
+    """``config`` with the settings of ``document`` (``{section: {key: value}}``, checked as a
+    settings file's are, errors naming ``source``) put over it; the file it came from stays its
+    source."""
+    values = dict(config.items())
+    _apply(document, values, source)
+    return Config(values, config.source)
+
+
+def _apply(document: Mapping[str, Any], values: dict[str, Any], source: str) -> None:
     declared = {s.name: s for s in SETTINGS}
     sections = {s.section for s in SETTINGS}
-    values = {s.name: s.default for s in SETTINGS}
     for section, table in document.items():
         if section not in sections:
             raise ConfigError(f"{source}: unknown section [{section}]"
@@ -344,7 +358,6 @@ def parse_config(text: str, source: str = "<config>") -> Config:
                 raise ConfigError(f"{source}: unknown setting {name}{_suggest(key, known)}; "
                                   f"[{section}] has {', '.join(known)}")
             values[name] = _checked(setting, value, source)
-    return Config(values, source)
 
 
 def _checked(setting: Setting, value: Any, source: str) -> Any:

@@ -123,3 +123,17 @@ def test_replay_needs_the_song_and_the_player(tmp_path, capsys):
     assert main(["replay", "--song", "first-steps", "--folder", str(SONGS), "--markers",
                  str(take_file)]) == 1
     assert "--calibrate-from-start" in capsys.readouterr().err
+
+
+def test_a_play_folder_that_is_not_there_says_where_plays_are_listed(tmp_path, capsys):
+    assert main(["replay", "--play", str(tmp_path / "gone")]) == 1
+    assert "no such folder (`clonemotion plays list`" in capsys.readouterr().err
+
+
+def test_calibrating_from_a_take_with_no_t_pose_says_which_option_helps(corpus, tmp_path,
+                                                                         capsys):
+    tennis = corpus / "c3d" / "kinematics_tennis_serve.c3d"
+    assert main(["calibrate", "body", "--markers", str(tennis), "--marker-map", TENNIS_MAP,
+                 "--out", str(tmp_path / "b.toml")]) == 1
+    error = capsys.readouterr().err
+    assert "raise both arms to the sides" in error and "--standing accepts" in error

@@ -25,8 +25,7 @@ def evening(tmp_path_factory):
     shutil.copytree(ROOT / "songs", venue / "songs",
                     ignore=shutil.ignore_patterns(".cache"))
     config = venue / "config.toml"
-    config.write_text('[songs]\nfolder = "songs"\n[cabinet]\ncoin_mode = "pay"\n'
-                      'coins_per_credit = 2\n[plays]\nfolder = "plays"\n')
+    config.write_text('[songs]\nfolder = "songs"\n[plays]\nfolder = "plays"\n')
     return venue, config
 
 
@@ -52,8 +51,12 @@ def test_the_evening_plays_its_songs_and_ends_back_in_the_attract_loop(evening_o
     assert any("[high score by ACE]" in line for line in lines)
     assert any("practice_offer --practice--> practice" in line for line in lines)
     assert any("game_over --done--> attract" in line for line in lines)
-    assert "operator --leave--> attract" in lines[-4]
-    assert evening_output.rstrip().splitlines()[-3].startswith("coins 4, plays 6")
+    screens = [line for line in lines if "-->" in line]
+    assert "operator --leave--> attract" in screens[-1]
+    summary = [line for line in lines if line.startswith("in the database ")]
+    assert summary[0].endswith(": coins 4, plays 6; credits now: CREDITS 0  0/2")
+    # Thunder Stomp was played, then taken off the wheel: its best is still shown.
+    assert any(line.startswith("  best thunder-stomp: ") for line in lines)
 
 
 def test_the_evening_leaves_its_records_behind(evening, evening_output):
@@ -85,6 +88,26 @@ def test_a_script_with_a_mistake_names_the_file_and_the_press(tmp_path):
     bad.write_text("tempo = 3\n")
     with pytest.raises(ConfigError, match="unknown keys tempo"):
         load_script(bad)
+    bad.write_text('[[press]]\non = "selct"\naction = "start"\n')
+    with pytest.raises(ConfigError, match="'selct', which the cabinet does not have"):
+        load_script(bad)
+
+
+def test_presses_the_cabinet_never_got_to_are_reported(evening, tmp_path, capsys):
+    venue, config = evening
+    script = tmp_path / "astray.toml"
+    script.write_text('end_s = 30\n[[press]]\non = "results"\naction = "start"\n')
+    assert main(["--config", str(config), "play", "--headless", "--script", str(script)]) == 1
+    assert "1 presses never done: the first is start (0 s into results)" in \
+        capsys.readouterr().out
+
+
+def test_a_script_setting_that_is_not_one_names_the_script(evening, tmp_path, capsys):
+    venue, config = evening
+    script = tmp_path / "odd.toml"
+    script.write_text('[settings.cabinet]\ncoin_mode = "barter"\n')
+    assert main(["--config", str(config), "play", "--headless", "--script", str(script)]) == 1
+    assert "odd.toml [settings]: cabinet.coin_mode" in capsys.readouterr().err
 
 
 def test_play_without_headless_says_what_this_version_offers(capsys):

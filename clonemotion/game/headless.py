@@ -7,6 +7,9 @@ A script is TOML::
     seed = 7                 # the dancers' noise and the demo's song choice
     end_s = 1500             # stop here at the latest (simulated seconds)
 
+    [settings.cabinet]       # settings for this run, over those of config.toml
+    coin_mode = "pay"
+
     [[players]]              # who dances, one per game, in turn
     stature_m = 1.68
     delay_s = 0.12           # how late they follow (seconds)
@@ -24,7 +27,8 @@ A script is TOML::
 
 The presses are taken in order: each waits for its time, or for its screen to be up for
 ``after_s`` (counted from when it last came up). The host stops at ``end_s``, or once every
-press is done and the cabinet is back in its attract loop.
+press is done and the cabinet is back in its attract loop; presses never done (the cabinet
+went another way than the script expected) are reported.
 """
 
 from __future__ import annotations
@@ -40,11 +44,13 @@ from clonemotion.body.calibrate import calibration_pose
 from clonemotion.errors import ConfigError
 from clonemotion.game.dancer import DanceMarkers
 from clonemotion.game.machine import Action, Machine, Transition
+from clonemotion.game.states import SCREENS
 from clonemotion.kinematics.body import MAX_STATURE_M, MIN_STATURE_M, Body
 from clonemotion.tracking.frame import MarkerFrame
 
 TICK_HZ = 60.0
 TRACKER_HZ = 60.0
+SCREEN_NAMES = (*SCREENS, "operator")
 
 
 @dataclass(frozen=True)
@@ -73,6 +79,16 @@ class Script:
     players: tuple[Dancer, ...]
     seed: int = 0
     end_s: float = 3600.0
+    settings: dict = field(default_factory=dict)
+    path: Path | None = None
+
+
+@dataclass(frozen=True)
+class Run:
+    """What a headless run did: its changes of screen, and the presses it never got to."""
+
+    transitions: list[Transition]
+    undone: tuple[Press, ...]
 
 
 def load_script(path: str | Path) -> Script:
@@ -84,10 +100,13 @@ def load_script(path: str | Path) -> Script:
         raise ConfigError(f"{path}: no such script") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
         raise ConfigError(f"{path}: cannot be read as TOML ({error})") from None
-    unknown = set(document) - {"seed", "end_s", "players", "press"}
+    unknown = set(document) - {"seed", "end_s", "players", "press", "settings"}
     if unknown:
         raise ConfigError(f"{path}: unknown keys {', '.join(sorted(unknown))} (a script has "
-                          "seed, end_s, [[players]] and [[press]])")
+                          "seed, end_s, [settings], [[players]] and [[press]])")
+    settings = document.get("settings", {})
+    if not isinstance(settings, dict):
+        raise ConfigError(f"{path}: settings must be a table of [settings.<section>] tables")
     presses = []
     names = ", ".join(action.value for action in Action)
     for number, entry in enumerate(document.get("press", []), start=1):
@@ -103,6 +122,10 @@ def load_script(path: str | Path) -> Script:
             raise ConfigError(f"{path}: press {number} needs an action ({names}) and either "
                               f"t_s (seconds) or on (a screen) with after_s; it is {entry!r}") \
                 from None
+        if press.on is not None and press.on not in SCREEN_NAMES:
+            raise ConfigError(f"{path}: press {number} waits for the screen {press.on!r}, "
+                              f"which the cabinet does not have (screens: "
+                              f"{', '.join(SCREEN_NAMES)})")
         presses.append(press)
     players = []
     for number, entry in enumerate(document.get("players", [{}]), start=1):
@@ -122,7 +145,7 @@ def load_script(path: str | Path) -> Script:
         seed, end_s = int(document.get("seed", 0)), float(document.get("end_s", 3600.0))
     except (TypeError, ValueError):
         raise ConfigError(f"{path}: seed must be a whole number and end_s seconds") from None
-    return Script(tuple(presses), tuple(players), seed, end_s)
+    return Script(tuple(presses), tuple(players), seed, end_s, settings, path)
 
 
 class DancerAtTheCabinet:
@@ -163,9 +186,9 @@ class DancerAtTheCabinet:
 
 
 def run_headless(machine: Machine, script: Script,
-                 report: Callable[[str], None] = print) -> list[Transition]:
+                 report: Callable[[str], None] = print) -> Run:
     """Run the cabinet on the script's simulated clock; ``report`` gets a line per change of
-    screen and per result."""
+    screen and per result, and one for presses never done."""
     dancer = DancerAtTheCabinet(script)
     presses = list(script.presses)
     step = 1.0 / TICK_HZ
@@ -191,7 +214,13 @@ def run_headless(machine: Machine, script: Script,
             break
         tick += 1
         now = tick * step
-    return machine.transitions
+    if presses:
+        first = presses[0]
+        waiting = f"at {first.t_s:g} s" if first.t_s is not None else \
+            f"{first.after_s:g} s into {first.on}"
+        report(f"{len(presses)} presses never done: the first is {first.action.value} "
+               f"({waiting}), but the cabinet went another way; it ended on {machine.state.name}")
+    return Run(machine.transitions, tuple(presses))
 
 
 def _due(press: Press, machine: Machine, now_s: float) -> bool:

@@ -147,6 +147,9 @@ def read_play(path: str | Path) -> RecordedPlay:
     if folder.name == PLAY_FILE:
         folder = folder.parent
     play_file = folder / PLAY_FILE
+    if not folder.exists():
+        raise ConfigError(f"{folder}: no such folder (`clonemotion plays list` lists the "
+                          "recorded plays)")
     try:
         document = tomllib.loads(play_file.read_text(encoding="utf-8"))
     except FileNotFoundError:
