@@ -55,12 +55,15 @@ class LimbFit:
 
     ``reference_extremes_s`` are the reference's extremes where the player was seen;
     ``matches_s`` ``(M, 2)`` pairs a reference extreme with the player's (shift = player - ref);
+    ``unmatched`` counts the reference's extremes with no match where the player was seen
+    all around them;
     ``warp_s`` ``(F,)`` is the player's time put at each reference time by the time warp;
     ``peaks_s`` and ``differences`` ``(P, 3)`` are the vertical-shift points and their moves.
     """
 
     reference_extremes_s: np.ndarray
     matches_s: np.ndarray
+    unmatched: int
     warp_s: np.ndarray
     peaks_s: np.ndarray
     peak_axes: np.ndarray
@@ -159,14 +162,15 @@ def _increasing(pairs: np.ndarray) -> np.ndarray:
 
 
 def _consistent(matches_s: np.ndarray) -> np.ndarray:
-    """The matches whose shift agrees with their neighbours' (the median of ``OUTLIER_RUN``
-    matches around each, in time order, within ``OUTLIER_S``). A player's lag drifts; it does
-    not jump for one extreme and back: such a match paired two different moves."""
+    """Which matches ``(M, 2)`` (in time order) have a shift that agrees with their
+    neighbours' (the median of ``OUTLIER_RUN`` matches around each, within ``OUTLIER_S``). A
+    player's lag drifts; it does not jump for one extreme and back: such a match paired two
+    different moves."""
     if len(matches_s) < 3:
-        return matches_s
+        return np.ones(len(matches_s), dtype=bool)
     shifts = matches_s[:, 1] - matches_s[:, 0]
     typical = median_filter(shifts, size=OUTLIER_RUN, mode="nearest")
-    return matches_s[np.abs(shifts - typical) <= OUTLIER_S]
+    return np.abs(shifts - typical) <= OUTLIER_S
 
 
 def warp_times(t_s: np.ndarray, matches_s: np.ndarray) -> np.ndarray:
@@ -252,12 +256,12 @@ def _assign(ref_frames: np.ndarray, player_frames: np.ndarray, rows: np.ndarray,
     picked = values[chosen_rows, chosen_columns]
     real = np.isfinite(picked)  # an assignment of a non-candidate pair is no match
     return _in_order(np.stack([ref_frames[chosen_rows][real].astype(float), picked[real]],
-                              axis=1))
+                              axis=1)).reshape(-1, 2)
 
 
 def _in_order(pairs: np.ndarray) -> np.ndarray:
-    """Pairs ``(M, 2)`` sorted by their first, then their second column."""
-    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))].reshape(-1, 2)
+    """Rows ``(M, C)`` sorted by their first, then their second column."""
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
 
 
 def fit_limb(t_s: np.ndarray, reference: np.ndarray, player: np.ndarray, seen: np.ndarray,
@@ -287,13 +291,28 @@ def fit_limb(t_s: np.ndarray, reference: np.ndarray, player: np.ndarray, seen: n
                                return_inverse=True)
     refined, costs = _refine(reference, player, pairs[:, 0], pairs[:, 1], fps)
     refined, costs = refined[inverse.ravel()], costs[inverse.ravel()]
-    matches, offset = [np.empty((0, 2))], 0
-    for ref_frames, player_frames, rows, columns in per_axis:
+    matches, offset = [np.empty((0, 3))], 0
+    for axis, (ref_frames, player_frames, rows, columns) in enumerate(per_axis):
         part = slice(offset, offset + len(rows))
         offset += len(rows)
-        matches.append(_assign(ref_frames, player_frames, rows, columns, refined[part],
-                               costs[part]))
-    matches_s = _consistent(_in_order(t_s[0] + np.concatenate(matches) / fps))
+        pairs = _assign(ref_frames, player_frames, rows, columns, refined[part], costs[part])
+        matches.append(np.hstack([pairs, np.full((len(pairs), 1), axis)]))
+    found = _in_order(np.concatenate(matches))
+    found = found[_consistent(found[:, :2] / fps)]
+    matches_s = t_s[0] + found[:, :2] / fps
+    # An extreme with no match counts against the player only where they were seen all
+    # around it: near the edge of what was seen (a practice stretch, an occlusion) their
+    # matching turn may simply lie outside it.
+    reach = int(round(match_window_s * fps))
+    seen_run = np.concatenate([[0], np.cumsum(seen)])
+    unmatched = 0
+    for axis, (ref_frames, *_) in enumerate(per_axis):
+        low, high = ref_frames - reach, ref_frames + reach + 1
+        inside = (low >= 0) & (high <= len(seen))
+        whole = np.zeros(len(ref_frames), dtype=bool)
+        whole[inside] = (seen_run[high[inside]] - seen_run[low[inside]]) == 2 * reach + 1
+        matched = np.isin(ref_frames, found[found[:, 2] == axis, 0])
+        unmatched += int((whole & ~matched).sum())
     warped_t = warp_times(t_s, _increasing(matches_s))
     aligned = np.stack([np.interp(warped_t, t_s, player[:, axis]) for axis in range(3)], axis=1)
     aligned_seen = np.interp(warped_t, t_s, seen.astype(float)) > 0.999
@@ -318,5 +337,5 @@ def fit_limb(t_s: np.ndarray, reference: np.ndarray, player: np.ndarray, seen: n
                 t_s, t_s[frames[chosen]], difference[frames[chosen], axis],
                 coarsest_spacing_s=VERTICAL_SPACING_S, max_levels=5, tolerance=1e-4)
     order = np.argsort(frames, kind="stable")
-    return LimbFit(np.sort(np.concatenate(ref_extremes)), matches_s, warped_t, t_s[frames][order],
-                   axes[order], moves[order], aligned, fitted, aligned_seen)
+    return LimbFit(np.sort(np.concatenate(ref_extremes)), matches_s, unmatched, warped_t,
+                   t_s[frames][order], axes[order], moves[order], aligned, fitted, aligned_seen)

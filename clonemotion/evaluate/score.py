@@ -2,9 +2,11 @@
 
 For each important limb (the chart's important markers):
 
-- the **timing award** falls as the mean horizontal shift per reference extreme grows,
+- the **timing award** falls as the mean horizontal shift per judged reference extreme grows,
   ``100 * s / (s + H)``: ``H`` sums the absolute shifts of matched extremes and counts each
-  unmatched one as a whole match window (a player who makes no such move is not on time);
+  unmatched one as a whole match window (a player who makes no such move is not on time) —
+  but only where the player was seen all around it (at the edge of a practice stretch or an
+  occlusion their matching turn may lie outside what was seen);
 - the **posture award** falls as the vertical moves per second of seen dance grow,
   ``100 * v / (v + V)``;
 - the limb's score is ``w * timing + (1 - w) * posture``; the final score is the mean of the
@@ -207,13 +209,12 @@ class _Limb:
         shifts = np.abs(self.fit.shifts_s)
         if excused is not None:
             shifts = np.where(excused, 0.0, shifts)
-        unmatched = max(0, len(self.fit.reference_extremes_s) - len(shifts))
-        return float(shifts.sum() + unmatched * settings.match_window_s)
+        return float(shifts.sum() + self.fit.unmatched * settings.match_window_s)
 
     def awards(self, settings: EvaluationSettings, excused_shifts: np.ndarray | None = None,
                excused_peaks: np.ndarray | None = None) -> tuple[float, float, float]:
-        extremes = len(self.fit.reference_extremes_s)
-        mean_shift = self.timing_sum(settings, excused_shifts) / extremes if extremes else 0.0
+        judged = len(self.fit.matches_s) + self.fit.unmatched
+        mean_shift = self.timing_sum(settings, excused_shifts) / judged if judged else 0.0
         moves = np.abs(self.fit.differences).sum(axis=1)
         if excused_peaks is not None:
             moves = np.where(excused_peaks, 0.0, moves)
