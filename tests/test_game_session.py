@@ -121,3 +121,15 @@ def test_a_range_that_covers_no_time_is_refused():
 
     with pytest.raises(EvaluationError, match="covers no time"):
         Session(setup("first-steps").chart, start_s=30.0, end_s=20.0)
+
+
+def test_a_practice_stretch_does_not_count_its_edges_against_the_player():
+    """The last turn of a stretch may be matched by a move just after it, which the session
+    does not see: it is not a missed turn (it once cost the feet a third of their timing)."""
+    s = setup("neon-shuffle")
+    session = Session(s.chart, start_s=57.05, end_s=65.8)
+    for frame in frames(*take(s, delay_s=0.12, noise_m=0.004)):
+        session.feed(frame)
+    limbs = {limb.marker: limb for limb in session.finish().limbs}
+    assert {"left_foot", "right_foot"} <= set(limbs)
+    assert all(limb.timing >= 85 for limb in limbs.values()), limbs
