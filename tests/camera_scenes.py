@@ -11,6 +11,9 @@ Shapes: markers ``(n, 3)`` metres (NaN: not drawn), pixels ``(n, 2)``, images ``
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
+import cv2
 import numpy as np
 
 from clonemotion.tracking.camera_model import CameraModel
@@ -19,7 +22,7 @@ WIDTH, HEIGHT = 640, 480
 MARKER_RADIUS_M = 0.01  # a 2 cm marker
 
 
-def look_at(name: str, position_m, target_m, *, focal_px: float = 560.0,
+def look_at(name: str, position_m, target_m, *, focal_px: float = 480.0,
             distortion=(-0.08, 0.02, 0.0, 0.0, 0.0), size=(WIDTH, HEIGHT)) -> CameraModel:
     """A camera at ``position_m`` looking at ``target_m`` (world Y up; the image's v axis
     points as close to world -Y as the view allows)."""
@@ -41,7 +44,7 @@ def cabinet_cameras(count: int, centre_m=(0.0, 1.0, 0.0)) -> list[CameraModel]:
     -Z, so at -Z of ``centre_m``), 2-3 m away, at 1-2.5 m height, looking at the play area
     (``centre_m``, about the middle of the body)."""
     cx, cy, cz = centre_m
-    places = [(-1.3, 1.1, -2.2), (1.4, 2.4, -2.0), (0.2, 1.7, -2.8)][:count]
+    places = [(-1.3, 1.2, -2.6), (1.4, 2.4, -2.4), (0.2, 1.7, -3.0)][:count]
     return [look_at(f"cam{k}", (cx + dx, height, cz + dz), (cx, cy, cz))
             for k, (dx, height, dz) in enumerate(places)]
 
@@ -59,7 +62,13 @@ def draw_blobs(pixels: np.ndarray, sigma_px, *, peak: float = 250.0, background:
     out), on ``background`` with Gaussian noise of ``noise`` grey levels."""
     rng = rng if rng is not None else np.random.default_rng(0)
     width, height = size
-    image = np.full((height, width), background, dtype=np.float32)
+    image = np.empty((height, width), dtype=np.float32)
+    if noise > 0:
+        # cv2's generator is several times faster than numpy's on a whole image; seeded from rng
+        cv2.setRNGSeed(int(rng.integers(2 ** 31)))
+        cv2.randn(image, float(background), float(noise))
+    else:
+        image[:] = background
     sigmas = np.broadcast_to(np.asarray(sigma_px, dtype=float), (len(pixels),))
     for (u, v), sigma in zip(np.asarray(pixels, dtype=float), sigmas):
         if not (np.isfinite(u) and np.isfinite(v)):
@@ -73,9 +82,7 @@ def draw_blobs(pixels: np.ndarray, sigma_px, *, peak: float = 250.0, background:
         vs = np.arange(v0, v1) - v
         spot = np.exp(-(vs[:, None] ** 2 + us[None, :] ** 2) / (2 * sigma * sigma))
         image[v0:v1, u0:u1] += (peak - background) * spot.astype(np.float32)
-    if noise > 0:
-        image += rng.normal(0.0, noise, image.shape).astype(np.float32)
-    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    return cv2.convertScaleAbs(np.maximum(image, 0.0, out=image))  # rounds, saturates at 255
 
 
 def render(camera: CameraModel, points_m: np.ndarray, *, rng: np.random.Generator | None = None,
@@ -111,3 +118,57 @@ def separated(pixels: np.ndarray, min_px: float = 8.0) -> np.ndarray:
     gaps[:, ~finite] = np.inf
     np.fill_diagonal(gaps, np.inf)
     return finite & (gaps.min(axis=1) > min_px)
+
+
+@dataclass(frozen=True)
+class PipelineTrial:
+    """The whole camera pipeline on rendered views of a take: blobs → triangulation →
+    labeling. ``errors_m``: each triangulated point's distance from its true marker (points
+    more than ``match_m`` from every marker are ghosts, counted in ``ghosts``);
+    ``accuracy``: labels right (:func:`labeling_accuracy`, every frame's visible points);
+    ``marker_error_m``: the labelled markers' distance from the truth ``(F, 5)`` (NaN: not
+    visible)."""
+
+    errors_m: np.ndarray
+    ghosts: int
+    accuracy: float
+    marker_error_m: np.ndarray
+    points_per_frame: np.ndarray
+
+
+def pipeline_trial(positions_m: np.ndarray, rate_hz: float, cameras, *, seed: int = 0,
+                   hidden: float = 0.0, match_m: float = 0.02) -> PipelineTrial:
+    """Render the markers ``(F, 5, 3)`` through ``cameras``, hide each marker in each view with
+    probability ``hidden`` (the body in the way), and run the pipeline."""
+    from clonemotion.tracking.blobs import detect_blobs
+    from clonemotion.tracking.labeling import Labeler, labeling_accuracy
+    from clonemotion.tracking.source import PointCloud
+    from clonemotion.tracking.triangulate import Rig, reconstruct
+
+    rng = np.random.default_rng(seed)
+    rig = Rig(cameras)
+    labeler = Labeler(rate_hz, seed=positions_m[0])
+    errors, truths, assignments, marker_errors, counts = [], [], [], [], []
+    ghosts = 0
+    for k, markers in enumerate(positions_m):
+        views = []
+        for camera in cameras:
+            shown = markers.copy()
+            shown[rng.random(len(markers)) < hidden] = np.nan
+            image, _ = render(camera, shown, rng=rng)
+            views.append(detect_blobs(image).centroids_px)
+        points = reconstruct(rig, views).points_m
+        distance = np.linalg.norm(points[:, None] - markers[None], axis=2)
+        nearest = distance.argmin(axis=1) if len(points) else np.empty(0, dtype=int)
+        close = distance[np.arange(len(points)), nearest] < match_m
+        errors.append(distance[np.arange(len(points)), nearest][close])
+        ghosts += int((~close).sum())
+        truths.append(np.where(close, nearest, -1))
+        frame = labeler.label(PointCloud(k / rate_hz, points, np.full(len(points), -1)))
+        assignments.append(labeler.assignment.copy())
+        marker_error = np.linalg.norm(frame.positions_m - markers, axis=1)
+        marker_errors.append(np.where(frame.visible, marker_error, np.nan))
+        counts.append(len(points))
+    accuracy = labeling_accuracy(np.array(assignments), truths)[0]
+    return PipelineTrial(np.concatenate(errors), ghosts, accuracy, np.array(marker_errors),
+                         np.array(counts))
