@@ -197,6 +197,20 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("input", "import_folder", str, "",
             "Folder the operator menu imports song folders from (a USB stick's mount point); "
             "empty looks in /media, /run/media and /mnt."),
+    # [camera], calibration (clonemotion.tracking.charuco, `clonemotion calibrate cameras`).
+    Setting("camera", "calibration_file", str, "cameras.toml",
+            "Calibration file of the tracking cameras, written by `clonemotion calibrate "
+            "cameras`; a relative path is taken from the folder of this settings file."),
+    Setting("camera", "max_reprojection_px", float, 0.5,
+            "Largest RMS reprojection error, in pixels, a camera calibration may have; a worse "
+            "one is refused (a flat board, in focus, evenly lit gives 0.1 to 0.3).",
+            _between(0.05, 5.0)),
+    Setting("camera", "board_square_m", float, 0.11,
+            "Side of the ChArUco board's squares as printed, in metres (measure it: printers "
+            "scale). The board is 7 x 5 squares of DICT_4X4_50 markers.", _between(0.005, 1.0)),
+    Setting("camera", "board_marker_m", float, 0.085,
+            "Side of the ChArUco board's markers as printed, in metres (smaller than the "
+            "squares).", _between(0.004, 1.0)),
 )
 
 
