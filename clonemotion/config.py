@@ -59,7 +59,7 @@ SETTINGS: tuple[Setting, ...] = (
             "Where the markers come from: auto (the first of usb and natnet that answers), "
             "usb (a tracker of docs/usb-tracker-protocol.md), natnet (OptiTrack Motive), "
             "replay (a C3D recording), synthetic (the virtual dancer: demo mode) or camera "
-            "(not available yet).",
+            "(the cameras of [camera]).",
             _one_of("auto", "usb", "camera", "natnet", "replay", "synthetic")),
     Setting("tracker", "rate_hz", int, 120,
             "Samples per second asked of the tracker (usb) and assumed by the labeling; 0 "
@@ -110,6 +110,33 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("labeling", "confirm_frames", int, 3,
             "Samples a new point must persist before the labeling gives it to a lost marker "
             "(ghost points come and go).", _between(1, 30)),
+    # [camera]: the camera source (clonemotion.tracking.camera): devices, blobs, triangulation
+    Setting("camera", "devices", list, [],
+            "The cameras, in the order of the calibration file: an index (0), a device path "
+            "(/dev/video0), a video file or a folder of frames (replays and tests). One camera "
+            "runs in the reduced 2D mode (depth from standing_distance_m).",
+            lambda value: _camera_devices_check(value)),
+    Setting("camera", "folder_fps", float, 60.0,
+            "Frames per second of a folder of frames (and of a video file that does not say).",
+            _between(1.0, 1000.0)),
+    Setting("camera", "blob_threshold", int, 128,
+            "Grey level (0-254) a marker's pixels reach and the background does not.",
+            _between(0, 254)),
+    Setting("camera", "blob_diameter_px", float, 6.0,
+            "Expected diameter of a marker's bright spot, in pixels: much smaller or larger "
+            "spots (hot pixels, lamps, merged markers) are ignored.", _between(1.0, 200.0)),
+    Setting("camera", "blob_min_roundness", float, 0.6,
+            "Least ratio of a spot's minor to major axis (1: a disc; two touching markers "
+            "give about 0.5).", _between(0.0, 1.0)),
+    Setting("camera", "epipolar_px", float, 2.0,
+            "How far, in pixels, a blob may lie from the epipolar line of its match in "
+            "another camera.", _between(0.1, 50.0)),
+    Setting("camera", "reprojection_px", float, 2.0,
+            "Largest reprojection error, in pixels, of a triangulated point in any camera "
+            "that sees it; worse points are ghosts.", _between(0.1, 50.0)),
+    Setting("camera", "standing_distance_m", float, 2.5,
+            "One camera only (reduced 2D mode): the player's distance from the camera along "
+            "its axis, in metres.", _between(0.3, 10.0)),
     Setting("plays", "folder", str, "plays",
             "Folder every play is recorded in (markers, body, settings, result) for "
             "`clonemotion replay --play`; a relative path is taken from the folder of this "
@@ -212,6 +239,17 @@ SETTINGS: tuple[Setting, ...] = (
             "Side of the ChArUco board's markers as printed, in metres (smaller than the "
             "squares).", _between(0.004, 1.0)),
 )
+
+
+def _camera_devices_check(value: list) -> str | None:
+    for device in value:
+        if isinstance(device, bool) or not isinstance(device, int | str):
+            return f"must list camera indexes or paths, not {device!r}"
+        if isinstance(device, int) and device < 0:
+            return f"a camera index is 0 or more, not {device}"
+        if isinstance(device, str) and not device.strip():
+            return "must not list an empty path"
+    return None
 
 
 def _pin_check(value: str) -> str | None:
