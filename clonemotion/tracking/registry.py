@@ -1,10 +1,10 @@
 """Marker sources chosen by name (``tracker.source`` in config.toml, or ``--source``).
 
-``usb``, ``natnet``, ``replay`` and ``synthetic`` are built from the ``[tracker]`` settings;
-``camera`` belongs to a later release and says so. A source that may deliver unlabelled points
-(the USB tracker without marker ids) is wrapped in the labeling
-(:class:`~clonemotion.tracking.labeling.LabeledSource`), which passes labelled frames and status
-events through, so every source the registry gives delivers only
+``usb``, ``natnet``, ``replay`` and ``synthetic`` are built from the ``[tracker]`` settings,
+``camera`` from the ``[camera]`` settings and the camera calibration file. A source that may
+deliver unlabelled points (the USB tracker without marker ids, the cameras) is wrapped in the
+labeling (:class:`~clonemotion.tracking.labeling.LabeledSource`), which passes labelled frames
+and status events through, so every source the registry gives delivers only
 :class:`~clonemotion.tracking.frame.MarkerFrame` and
 :class:`~clonemotion.tracking.source.StatusEvent` items. Modules are imported when their source
 is asked for: a cabinet with a NatNet server never loads pyusb.
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -36,14 +37,17 @@ def registration_matrix(values) -> np.ndarray:
 
 
 def make_source(config, name: str | None = None, *, motion=None, backend=None,
-                clock: Callable[[], float] = time.monotonic, seed_pose_m: np.ndarray | None = None
-                ) -> Any:
+                clock: Callable[[], float] = time.monotonic, seed_pose_m: np.ndarray | None = None,
+                cameras=None) -> Any:
     """The source called ``name`` (default: ``tracker.source``), not yet opened.
 
     ``motion`` is the dance the synthetic source performs (a
     :class:`~clonemotion.motion.Motion`); ``backend`` a pyusb backend (tests); ``clock`` the
     host clock the source stamps samples with; ``seed_pose_m`` the calibration pose ``(5, 3)``
-    that seeds the labeling. Raises :class:`TrackerError` when the source cannot be built.
+    that seeds the labeling; ``cameras`` the calibrated
+    :class:`~clonemotion.tracking.camera_model.CameraModel` list of the camera source (default:
+    read from ``camera.calibration_file``). Raises :class:`TrackerError` when the source
+    cannot be built.
     """
     name = name or config["tracker.source"]
     if name == "auto":
@@ -82,8 +86,50 @@ def make_source(config, name: str | None = None, *, motion=None, backend=None,
 
         return SyntheticSource(motion, rate_hz=float(config["tracker.rate_hz"] or 60),
                                clock=clock)
-    raise TrackerError("the camera source is not available in this version: use a USB "
-                       "tracker (tracker.source = \"usb\"), natnet, replay or synthetic")
+    return labeled(_camera(config, clock, cameras), config["tracker.rate_hz"] or
+                   DEFAULT_LABELING_RATE_HZ, seed_pose_m, config)
+
+
+def camera_models(config) -> list:
+    """The calibrated cameras of ``camera.calibration_file``
+    (:func:`clonemotion.tracking.camera_calibration.read_camera_calibration`)."""
+    if not config["camera.calibration_file"]:
+        raise TrackerError("the camera source needs a calibration: set camera.calibration_file "
+                           "(`clonemotion calibrate cameras` writes one)")
+    try:
+        from clonemotion.tracking.camera_calibration import read_camera_calibration
+    except ImportError:
+        raise TrackerError("camera calibration is not available in this installation") from None
+    path = config.path("camera.calibration_file")
+    if not path.is_file():
+        raise TrackerError(f"camera calibration {path} does not exist: run `clonemotion "
+                           "calibrate cameras`, or set camera.calibration_file")
+    return list(read_camera_calibration(path))
+
+
+def _camera(config, clock: Callable[[], float], cameras=None):
+    """The camera source of the ``[camera]`` settings (a point-cloud source)."""
+    from clonemotion.tracking.blobs import BlobSettings
+    from clonemotion.tracking.camera import CameraSource
+
+    devices = list(config["camera.devices"])
+    if not devices:
+        raise TrackerError("the camera source needs cameras: list them in camera.devices "
+                           "(an index such as 0, a device path, a video file or a folder of "
+                           "frames); `clonemotion doctor` lists the cameras OpenCV sees")
+    # a relative file or folder is taken from the settings file's folder, as other paths are
+    base = Path(config.source).parent if getattr(config, "source", None) else Path.cwd()
+    devices = [str(base / Path(d).expanduser()) if isinstance(d, str) and not d.strip().isdigit()
+               and not Path(d).expanduser().is_absolute() else d for d in devices]
+    models = cameras if cameras is not None else camera_models(config)
+    blobs = BlobSettings(threshold=config["camera.blob_threshold"],
+                         diameter_px=config["camera.blob_diameter_px"],
+                         min_roundness=config["camera.blob_min_roundness"])
+    return CameraSource(devices, models, blob_settings=blobs,
+                        epipolar_px=config["camera.epipolar_px"],
+                        reprojection_px=config["camera.reprojection_px"],
+                        standing_distance_m=config["camera.standing_distance_m"],
+                        fps=config["camera.folder_fps"], clock=clock)
 
 
 def open_source(config, name: str | None = None, *, probe_s: float = NATNET_PROBE_S,
