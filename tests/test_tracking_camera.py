@@ -304,3 +304,18 @@ def test_record_from_rendered_video_files_end_to_end(tmp_path, monkeypatch, caps
     assert recording.visible[3:].all()  # the labeling seeds from the standing pose
     error = np.linalg.norm(recording.positions_m - frames, axis=2)[recording.visible]
     assert error.mean() < 0.005
+
+
+def test_doctor_says_when_the_camera_source_runs_reduced():
+    from clonemotion.tracking import doctor
+
+    one = parse_config("[tracker]\nsource = 'camera'\n[camera]\ndevices = [0]\n", "c.toml")
+    two = parse_config("[tracker]\nsource = 'camera'\n[camera]\ndevices = [0, 1]\n", "c.toml")
+    none = parse_config("[tracker]\nsource = 'camera'\n", "c.toml")
+    assert any(line.startswith("camera: reduced 2D mode (one camera)")
+               for line in doctor.camera_lines(one))
+    assert doctor.camera_lines(two) == ["camera source: 2 camera(s): 0, 1"]
+    assert "no cameras listed" in doctor.camera_lines(none)[0]
+    assert doctor.camera_lines(parse_config("", "c.toml")) == []
+    lines = doctor.diagnose(one, usb_backend=None, cameras=lambda: [], audio_outputs=lambda: [])
+    assert any("reduced 2D mode" in line for line in lines)

@@ -30,6 +30,7 @@ def diagnose(config, *, usb_backend=None, cameras: Callable[[], list[str]] | Non
                      else repr(value))
             lines.append(f"  {name} = {shown}")
     lines += usb_lines(config, usb_backend)
+    lines += camera_lines(config)
     lines += _listed("cameras", cameras or list_cameras)
     lines += _listed("audio outputs", audio_outputs or list_audio_outputs)
     if config["tracker.source"] == "auto":
@@ -63,6 +64,21 @@ def usb_lines(config, backend=None) -> list[str]:
         lines.append(f"  the configured tracker {vendor:04x}:{product:04x}"
                      + (f" serial {serial!r}" if serial else "") + " is not plugged in "
                      "(or not readable: on Linux a udev rule gives access)")
+    return lines
+
+
+def camera_lines(config) -> list[str]:
+    """The camera source's settings: which cameras, and whether it runs in the reduced mode."""
+    devices = list(config["camera.devices"])
+    if not devices and config["tracker.source"] != "camera":
+        return []
+    if not devices:
+        return ["camera source: no cameras listed (camera.devices)"]
+    lines = [f"camera source: {len(devices)} camera(s): {', '.join(map(str, devices))}"]
+    if len(devices) == 1:
+        lines.append(f"camera: reduced 2D mode (one camera): markers are measured in the image "
+                     f"plane only, depth is camera.standing_distance_m = "
+                     f"{config['camera.standing_distance_m']:g} m; add a second camera for 3D")
     return lines
 
 
