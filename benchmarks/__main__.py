@@ -8,12 +8,12 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from benchmarks import body, bvh_fk, evaluate, retarget, session, trackers, tracking
+from benchmarks import body, bvh_fk, cameras, evaluate, retarget, session, trackers, tracking
 from clonemotion.atomicfile import write_atomic
 from clonemotion.corpus import corpus_dir
 from clonemotion.runtime import tune_allocator
 
-SUITES = (bvh_fk, retarget, evaluate, body, trackers, tracking, session)
+SUITES = (bvh_fk, retarget, evaluate, body, trackers, tracking, cameras, session)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
