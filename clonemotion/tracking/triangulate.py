@@ -30,7 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from itertools import combinations
+from itertools import accumulate, combinations
 
 import numpy as np
 
@@ -147,7 +147,7 @@ def reconstruct(rig: Rig, pixels: Sequence[np.ndarray]) -> Reconstruction:
     ideal = rig.undistort(pixels)
     counts = [len(view) for view in ideal]
     # Every view's blobs in one array, with a row of NaN at the end for "not seen".
-    offsets = np.cumsum([0] + counts)
+    offsets = np.array(list(accumulate(counts, initial=0)))
     table = np.vstack(ideal + [np.full((1, 2), np.nan)])
     missing = offsets[-1]
     seeds = []
