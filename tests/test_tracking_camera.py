@@ -68,6 +68,20 @@ class FakeReader:
         pass
 
 
+def _write_calibration(path, cameras, sources):
+    from datetime import UTC, datetime
+
+    from clonemotion.tracking.camera_calibration import (
+        CalibratedCamera,
+        write_camera_calibration,
+    )
+    from clonemotion.tracking.charuco import BoardSpec
+
+    date = datetime(2026, 12, 16, tzinfo=UTC)
+    write_camera_calibration(path, [CalibratedCamera(c, s, 0.1, 0.1, 20, date)
+                                    for c, s in zip(cameras, sources)], BoardSpec())
+
+
 def _images(camera, frames, rng):
     return [render(camera, frame, rng=rng)[0] for frame in frames]
 
@@ -264,7 +278,7 @@ def test_the_reader_threads_deliver_paced_frames(tmp_path):
     assert arrivals.min() > 0.005  # paced at 100 frames a second, not read in a burst
 
 
-def test_record_from_rendered_video_files_end_to_end(tmp_path, monkeypatch, capsys):
+def test_record_from_rendered_video_files_end_to_end(tmp_path, capsys):
     """The issue's "done when": a rendered scene in video files (MJPG .avi) and a folder of
     PNG frames, the settings pointing at them, `clonemotion record --source camera`."""
     from clonemotion.tracking.c3d import read_marker_c3d
@@ -288,12 +302,11 @@ def test_record_from_rendered_video_files_end_to_end(tmp_path, monkeypatch, caps
     for i, image in enumerate(_images(cameras[2], frames, rng)):
         cv2.imwrite(str(folder / f"{i:04d}.png"), image)
     devices.append("cam2")
+    # The calibration file names each camera's source; camera.devices is left empty.
+    _write_calibration(tmp_path / "cameras.toml", cameras, devices)
     settings = tmp_path / "cabinet.toml"
     settings.write_text("[tracker]\nsource = 'camera'\n[camera]\ncalibration_file = "
-                        "'cameras.toml'\nfolder_fps = 30.0\ndevices = ["
-                        + ", ".join(f"'{d}'" for d in devices) + "]\n")
-    # The calibration file's reader belongs to the calibration; these are the true cameras.
-    monkeypatch.setattr(registry, "camera_models", lambda config: cameras)
+                        "'cameras.toml'\nfolder_fps = 30.0\n")
     out = tmp_path / "take.c3d"
     code = main(["--config", str(settings), "record", "--source", "camera", "--seconds", "5",
                  "--out", str(out)])
@@ -319,3 +332,16 @@ def test_doctor_says_when_the_camera_source_runs_reduced():
     assert doctor.camera_lines(parse_config("", "c.toml")) == []
     lines = doctor.diagnose(one, usb_backend=None, cameras=lambda: [], audio_outputs=lambda: [])
     assert any("reduced 2D mode" in line for line in lines)
+
+
+def test_a_corrupt_calibration_file_is_a_one_line_error(tmp_path, capsys):
+    calibration = tmp_path / "cameras.toml"
+    _write_calibration(calibration, cabinet_cameras(2), [0, 1])
+    calibration.write_text(calibration.read_text().replace("translation_m", "translation"))
+    settings = tmp_path / "cabinet.toml"
+    settings.write_text("[tracker]\nsource = 'camera'\n")
+    code = main(["--config", str(settings), "record", "--source", "camera", "--seconds", "1",
+                 "--out", str(tmp_path / "x.c3d")])
+    err = capsys.readouterr().err
+    assert code == 1 and "cameras.toml" in err and err.count("\n") == 1
+    assert not (tmp_path / "x.c3d").exists()

@@ -91,7 +91,7 @@ def test_a_replay_map_that_does_not_fit_the_file_fails_at_open(corpus, tmp_path)
 
 
 @pytest.mark.parametrize("text, name, phrase", [
-    ("", "camera", "list them in camera.devices"),
+    ("", "camera", "run `clonemotion calibrate cameras`"),
     ("", "synthetic", "--song"),
     ("", "replay", "tracker.replay_file"),
     ("", "kinect", "unknown tracker source"),
@@ -250,7 +250,7 @@ def test_record_writes_the_synthetic_dancer_as_c3d(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("argv, phrase", [
-    (["--source", "camera"], "list them in camera.devices"),
+    (["--source", "camera"], "run `clonemotion calibrate cameras`"),
     (["--seconds", "-1"], "positive number"),
 ])
 def test_record_errors_are_one_line(tmp_path, capsys, argv, phrase):

@@ -90,29 +90,33 @@ def make_source(config, name: str | None = None, *, motion=None, backend=None,
                    DEFAULT_LABELING_RATE_HZ, seed_pose_m, config)
 
 
-def camera_models(config) -> list:
-    """The calibrated cameras of ``camera.calibration_file``
-    (:func:`clonemotion.tracking.camera_calibration.read_camera_calibration`)."""
-    if not config["camera.calibration_file"]:
-        raise TrackerError("the camera source needs a calibration: set camera.calibration_file "
-                           "(`clonemotion calibrate cameras` writes one)")
-    try:
-        from clonemotion.tracking.camera_calibration import read_camera_calibration
-    except ImportError:
-        raise TrackerError("camera calibration is not available in this installation") from None
+def camera_calibration(config) -> tuple[list, list]:
+    """The calibrated cameras of ``camera.calibration_file`` and the source (device, video,
+    folder) each was calibrated as. A missing file is a :class:`TrackerError`; a faulty one
+    the :class:`~clonemotion.errors.CalibrationError` of
+    :mod:`clonemotion.tracking.camera_calibration`, naming the file and the fault."""
     path = config.path("camera.calibration_file")
-    if not path.is_file():
-        raise TrackerError(f"camera calibration {path} does not exist: run `clonemotion "
-                           "calibrate cameras`, or set camera.calibration_file")
-    return list(read_camera_calibration(path))
+    if not config["camera.calibration_file"] or not path.is_file():
+        raise TrackerError(f"the camera source needs a calibration: {path} does not exist "
+                           "(run `clonemotion calibrate cameras`, or set "
+                           "camera.calibration_file)")
+    from clonemotion.tracking.camera_calibration import read_camera_calibration_file
+
+    calibration = read_camera_calibration_file(path)
+    return calibration.models, [camera.source for camera in calibration.cameras]
 
 
 def _camera(config, clock: Callable[[], float], cameras=None):
-    """The camera source of the ``[camera]`` settings (a point-cloud source)."""
+    """The camera source of the ``[camera]`` settings (a point-cloud source): the cameras of
+    the calibration file, read from ``camera.devices`` or, when that is empty, from the
+    sources the calibration names."""
     from clonemotion.tracking.blobs import BlobSettings
     from clonemotion.tracking.camera import CameraSource
 
     devices = list(config["camera.devices"])
+    if cameras is None:
+        cameras, sources = camera_calibration(config)
+        devices = devices or sources
     if not devices:
         raise TrackerError("the camera source needs cameras: list them in camera.devices "
                            "(an index such as 0, a device path, a video file or a folder of "
@@ -121,11 +125,10 @@ def _camera(config, clock: Callable[[], float], cameras=None):
     base = Path(config.source).parent if getattr(config, "source", None) else Path.cwd()
     devices = [str(base / Path(d).expanduser()) if isinstance(d, str) and not d.strip().isdigit()
                and not Path(d).expanduser().is_absolute() else d for d in devices]
-    models = cameras if cameras is not None else camera_models(config)
     blobs = BlobSettings(threshold=config["camera.blob_threshold"],
                          diameter_px=config["camera.blob_diameter_px"],
                          min_roundness=config["camera.blob_min_roundness"])
-    return CameraSource(devices, models, blob_settings=blobs,
+    return CameraSource(devices, cameras, blob_settings=blobs,
                         epipolar_px=config["camera.epipolar_px"],
                         reprojection_px=config["camera.reprojection_px"],
                         standing_distance_m=config["camera.standing_distance_m"],
