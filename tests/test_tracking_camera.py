@@ -319,19 +319,28 @@ def test_record_from_rendered_video_files_end_to_end(tmp_path, capsys):
     assert error.mean() < 0.005
 
 
-def test_doctor_says_when_the_camera_source_runs_reduced():
+def test_doctor_says_when_the_camera_source_runs_reduced(tmp_path):
     from clonemotion.tracking import doctor
 
-    one = parse_config("[tracker]\nsource = 'camera'\n[camera]\ndevices = [0]\n", "c.toml")
-    two = parse_config("[tracker]\nsource = 'camera'\n[camera]\ndevices = [0, 1]\n", "c.toml")
-    none = parse_config("[tracker]\nsource = 'camera'\n", "c.toml")
+    def config(text):
+        return parse_config("[tracker]\nsource = 'camera'\n" + text, str(tmp_path / "c.toml"))
+
+    one = config("[camera]\ndevices = [0]\n")
     assert any(line.startswith("camera: reduced 2D mode (one camera)")
                for line in doctor.camera_lines(one))
-    assert doctor.camera_lines(two) == ["camera source: 2 camera(s): 0, 1"]
-    assert "no cameras listed" in doctor.camera_lines(none)[0]
+    assert any("calibrate cameras" in line for line in doctor.camera_lines(one))
+    assert "camera source: 2 camera(s): 0, 1" in doctor.camera_lines(
+        config("[camera]\ndevices = [0, 1]\n"))
+    assert "no cameras listed" in doctor.camera_lines(config(""))[-1]
     assert doctor.camera_lines(parse_config("", "c.toml")) == []
     lines = doctor.diagnose(one, usb_backend=None, cameras=lambda: [], audio_outputs=lambda: [])
     assert any("reduced 2D mode" in line for line in lines)
+    # the calibration file names the cameras when camera.devices does not
+    _write_calibration(tmp_path / "cameras.toml", cabinet_cameras(1), ["/dev/video2"])
+    lines = doctor.camera_lines(config(""))
+    assert lines[0].endswith("cameras.toml, 1 camera(s)")
+    assert "camera source: 1 camera(s): /dev/video2" in lines
+    assert lines[-1].startswith("camera: reduced 2D mode (one camera)")
 
 
 def test_a_corrupt_calibration_file_is_a_one_line_error(tmp_path, capsys):

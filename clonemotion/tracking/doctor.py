@@ -68,13 +68,28 @@ def usb_lines(config, backend=None) -> list[str]:
 
 
 def camera_lines(config) -> list[str]:
-    """The camera source's settings: which cameras, and whether it runs in the reduced mode."""
+    """The camera source: its calibration, which cameras, and whether it runs in the reduced
+    mode (one camera)."""
+    from clonemotion.errors import CloneMotionError
+    from clonemotion.tracking.registry import camera_calibration
+
     devices = list(config["camera.devices"])
     if not devices and config["tracker.source"] != "camera":
         return []
+    lines = []
+    try:
+        models, sources = camera_calibration(config)
+        lines.append(f"camera calibration: {config.path('camera.calibration_file')}, "
+                     f"{len(models)} camera(s)")
+        if devices and len(devices) != len(models):
+            lines.append(f"  camera.devices names {len(devices)} camera(s): they must match "
+                         "the calibration's, in its order")
+        devices = devices or sources
+    except CloneMotionError as error:
+        lines.append(f"camera calibration: {error}")
     if not devices:
-        return ["camera source: no cameras listed (camera.devices)"]
-    lines = [f"camera source: {len(devices)} camera(s): {', '.join(map(str, devices))}"]
+        return lines + ["camera source: no cameras listed (camera.devices)"]
+    lines.append(f"camera source: {len(devices)} camera(s): {', '.join(map(str, devices))}")
     if len(devices) == 1:
         lines.append(f"camera: reduced 2D mode (one camera): markers are measured in the image "
                      f"plane only, depth is camera.standing_distance_m = "
