@@ -435,11 +435,15 @@ class CameraSource:
 
     def close(self) -> None:
         self._stop.set()
-        for thread in self._threads:
+        stuck = set()
+        for thread, camera in zip(self._threads, self._cameras):
             thread.join(timeout=2.0)
+            if thread.is_alive():  # a driver blocked in a read: releasing under it may crash
+                stuck.add(camera.index)
         self._threads = []
         for camera in self._cameras:
-            camera.reader.close()
+            if camera.index not in stuck:
+                camera.reader.close()
             camera.open = False
         self._grouper.clear()
 
