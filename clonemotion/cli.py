@@ -133,7 +133,8 @@ def build_parser() -> argparse.ArgumentParser:
     imported.set_defaults(handler=_songs_import)
 
     calibrate = commands.add_parser("calibrate", help="measure a player (body size, marker "
-                                    "offsets, facing) from a recording")
+                                    "offsets, facing) from a recording, or the tracking "
+                                    "cameras")
     calibrate_commands = calibrate.add_subparsers(dest="calibrate_command", metavar="ACTION",
                                                   required=True)
     calibrate_body = calibrate_commands.add_parser(
@@ -161,6 +162,31 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate_body.add_argument("--out", type=Path, required=True,
                                 help="the body file to write (TOML)")
     calibrate_body.set_defaults(handler=_calibrate_body)
+    calibrate_cameras = calibrate_commands.add_parser(
+        "cameras", help="the tracking cameras' lenses and places from a ChArUco board: shown "
+        "at many angles, then laid on the floor; writes the camera calibration file")
+    calibrate_cameras.add_argument(
+        "--camera", dest="cameras", action="append", type=_camera_pair, required=True,
+        metavar="NAME=SOURCE", help="a camera and where its pictures of the board at many "
+        "angles come from: a camera index (0), a device (/dev/video0), a video file or a "
+        "folder of pictures; repeat for each camera")
+    calibrate_cameras.add_argument(
+        "--floor", dest="floors", action="append", type=_camera_pair, default=[],
+        metavar="NAME=SOURCE", help="where a camera's pictures of the board lying on the floor "
+        "come from (default: the live camera itself, after a prompt; needed for recordings)")
+    calibrate_cameras.add_argument("--out", type=Path, help="the calibration file to write "
+                                   "(default: the camera.calibration_file setting)")
+    calibrate_cameras.add_argument("--views", type=int, default=20, help="views of the board "
+                                   "a live camera collects for its lens (default: 20)")
+    calibrate_cameras.add_argument("--every", type=int, default=1, help="of a video or live "
+                                   "camera, look at one picture in so many (default: 1)")
+    calibrate_cameras.add_argument("--board-at", type=_floor_point, default=(0.0, 0.0),
+                                   metavar="X,Z", help="where the centre of the board on the "
+                                   "floor is in the world, metres (default 0,0: where the "
+                                   "player stands)")
+    calibrate_cameras.add_argument("--max-error", type=float, help="largest reprojection "
+                                   "error accepted, px (default: camera.max_reprojection_px)")
+    calibrate_cameras.set_defaults(handler=_calibrate_cameras)
 
     retarget = commands.add_parser(
         "retarget", help="a song's dance on a player's body, its contacts kept")
@@ -542,6 +568,99 @@ def _calibrate_body(args: argparse.Namespace) -> int:
           f"{calibration.confidence:.0%}")
     for note in calibration.notes:
         print(f"  note: {note}")
+    return 0
+
+
+def _camera_pair(text: str) -> tuple[str, str]:
+    name, separator, source = text.partition("=")
+    if not separator or not name.strip() or not source.strip():
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not NAME=SOURCE (e.g. left=0, left=/dev/video0, left=recordings/left)")
+    return name.strip(), source.strip()
+
+
+def _floor_point(text: str) -> tuple[float, float]:
+    try:
+        x, z = (float(part) for part in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not X,Z in metres (e.g. 0,-1.2)"
+                                         ) from None
+    return x, z
+
+
+def _calibrate_cameras(args: argparse.Namespace) -> int:
+    from clonemotion.tracking.camera_calibration import (
+        CalibratedCamera,
+        write_camera_calibration,
+    )
+    from clonemotion.tracking.charuco import (
+        BoardSpec,
+        CalibrationPlan,
+        CameraRequest,
+        calibrate_lens,
+        is_live,
+        place_on_floor,
+        source_of,
+    )
+
+    out = args.out or args.settings.path("camera.calibration_file")
+    if out.is_dir() or not out.parent.is_dir():
+        raise ConfigError(f"--out {out}: name a file in an existing folder")
+    names = [name for name, _ in args.cameras]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"--camera names must differ: {', '.join(names)}")
+    floors = dict(args.floors)
+    unknown = sorted(set(floors) - set(names))
+    if unknown:
+        raise ConfigError(f"--floor names camera(s) {', '.join(unknown)} that no --camera "
+                          "gives")
+    if args.views < 8 or args.every < 1:
+        raise ConfigError("--views must be 8 or more and --every 1 or more")
+    requests = []
+    for name, text in args.cameras:
+        source = source_of(text)
+        floor = source_of(floors[name]) if name in floors else source
+        if name not in floors and not is_live(source):
+            raise ConfigError(f"camera {name}: {text} is a recording; give its pictures of "
+                              f"the board on the floor with --floor {name}=SOURCE")
+        requests.append(CameraRequest(name, source, floor))
+    max_error = args.max_error if args.max_error is not None else \
+        args.settings["camera.max_reprojection_px"]
+    plan = CalibrationPlan(BoardSpec.from_config(args.settings), max_error_px=max_error,
+                           views=args.views, every=args.every, board_at_m=args.board_at)
+    width_m, height_m = plan.board.size_m
+    print(f"ChArUco board {plan.board.squares[0]} x {plan.board.squares[1]} squares of "
+          f"{plan.board.square_m * 1000:g} mm ({width_m * 1000:.0f} x {height_m * 1000:.0f} mm),"
+          f" DICT_4X4_50 markers of {plan.board.marker_m * 1000:g} mm")
+    lenses = []
+    for request in requests:
+        if is_live(request.source):
+            print(f"{request.name}: show the board to camera {request.source} at many angles "
+                  "and distances, tilted, in every part of the picture, holding it still for "
+                  "each view ...", flush=True)
+        lenses.append(calibrate_lens(request, plan))
+    if any(is_live(request.floor_source) for request in requests):
+        print("Now lay the board flat on the floor, printed side up, its top edge toward the "
+              "screen, where every camera sees it whole"
+              + (f", its centre at x {args.board_at[0]:g}, z {args.board_at[1]:g} m"
+                 if args.board_at != (0.0, 0.0) else ", its centre where the player stands")
+              + "; then press Enter.", flush=True)
+        try:
+            input()
+        except EOFError:
+            raise ConfigError("no answer on the terminal (press Enter when the board is on "
+                              "the floor), or give recordings with --floor") from None
+    from datetime import UTC, datetime
+
+    now = datetime.now(UTC).replace(microsecond=0)
+    calibrated = []
+    for request, lens in zip(requests, lenses):
+        model, pose = place_on_floor(request, lens, plan)
+        calibrated.append(CalibratedCamera(model, request.source, lens.rms_px, pose.rms_px,
+                                           lens.views, now))
+    write_camera_calibration(out, calibrated, plan.board, now)
+    print(f"wrote {out}: {len(calibrated)} camera{'s' if len(calibrated) > 1 else ''} "
+          f"({', '.join(names)})")
     return 0
 
 

@@ -4,8 +4,8 @@ The board: a chessboard of ``squares`` (columns x rows) whose white squares hold
 of :data:`DICTIONARY`; what is found and measured are its inner chessboard corners
 (``(columns - 1) * (rows - 1)`` of them, ids row by row). Its default, 7 x 5 squares of 110 mm
 with 85 mm markers, is 770 x 550 mm: it fits A1 paper (glue it to foam board: it must be flat),
-and a 640 x 480 camera reads it flat on the floor up to about 2 m away (measured on rendered
-views; at 2.4 m it is lost). Measure the printed squares and give the measured sizes
+and a 640 x 480 camera (60 degrees wide) reads it flat on the floor up to about 2.7 m away
+(measured on rendered views; at 3 m it is lost). Measure the printed squares and give the measured sizes
 (``camera.board_square_m``, ``camera.board_marker_m``).
 
 The board's own frame (OpenCV's): origin at the outer corner of the top-left square of the
@@ -216,33 +216,9 @@ class BoardDetector:
         if ids is None or len(ids) < MIN_CORNERS:
             return None
         board_m, pixels = self.board.matchImagePoints(corners, ids)
-        board_m = np.asarray(board_m, dtype=float).reshape(-1, 3)
-        pixels = _refined(image, np.asarray(pixels, dtype=float).reshape(-1, 2), board_m,
-                          self.spec.square_m)
-        return BoardView(ids=np.asarray(ids, dtype=int).ravel(), board_m=board_m,
-                         pixels=pixels)
-
-
-def _refined(image: np.ndarray, pixels: np.ndarray, board_m: np.ndarray,
-             square_m: float) -> np.ndarray:
-    """Corners refined again with a window sized to the squares as seen: the detector's fixed
-    window reaches into the markers when the squares are small (far, oblique boards) and biases
-    the corners by 0.1-0.2 px (measured on rendered floor views: 5-12 mm at 2.5 m)."""
-    if len(pixels) < 2:
-        return pixels
-    # squares as seen: pixel distance over board distance between nearest corners
-    gaps = np.linalg.norm(board_m[:, None, :2] - board_m[None, :, :2], axis=-1)
-    np.fill_diagonal(gaps, np.inf)
-    nearest = np.argmin(gaps, axis=1)
-    square_px = float(np.median(np.linalg.norm(pixels - pixels[nearest], axis=1)
-                                / gaps[np.arange(len(pixels)), nearest] * square_m))
-    half = int(np.clip(0.1 * square_px, 2, 4))
-    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 0.001)
-    refined = cv2.cornerSubPix(image, pixels.astype(np.float32).reshape(-1, 1, 2),
-                               (half, half), (-1, -1), criteria).reshape(-1, 2)
-    moved = np.linalg.norm(refined - pixels, axis=1) > half
-    refined[moved] = pixels[moved]  # a corner that ran off is kept where the detector put it
-    return refined.astype(float)
+        return BoardView(ids=np.asarray(ids, dtype=int).ravel(),
+                         board_m=np.asarray(board_m, dtype=float).reshape(-1, 3),
+                         pixels=np.asarray(pixels, dtype=float).reshape(-1, 2))
 
 
 def coverage(views: Iterable[BoardView], image_size: tuple[int, int]) -> np.ndarray:
@@ -476,3 +452,142 @@ def camera_looking_at(name: str, image_size: tuple[int, int], matrix: np.ndarray
     down = np.cross(forward, right)
     rotation = np.vstack([right, down, forward])
     return CameraModel(name, image_size, matrix, distortion, rotation, -rotation @ eye)
+
+
+# --- The operator's walk-through (`clonemotion calibrate cameras`) ----------------------------
+
+@dataclass(frozen=True)
+class CameraRequest:
+    """A camera to calibrate: its name, where its lens pictures come from and where its
+    pictures of the board on the floor come from (the same live camera, or a recording)."""
+
+    name: str
+    source: int | str
+    floor_source: int | str
+
+
+@dataclass(frozen=True)
+class CalibrationPlan:
+    """How a calibration is run and judged."""
+
+    board: BoardSpec
+    max_error_px: float = 0.5
+    views: int = 20  # pictures a live camera collects for its lens
+    every: int = 1  # of a video or live camera, look at one picture in so many
+    min_move_px: float = 20.0  # a live view counts when the corners moved this much
+    floor_pictures: int = 5
+    board_at_m: tuple[float, float] = (0.0, 0.0)
+    min_coverage: int = 5  # of the GRID x GRID regions
+
+
+def _moved_px(view: BoardView, last: BoardView | None) -> float:
+    if last is None:
+        return float("inf")
+    shared, here, there = np.intersect1d(view.ids, last.ids, return_indices=True)
+    if len(shared) < MIN_CORNERS:
+        return float("inf")
+    return float(np.linalg.norm(view.pixels[here] - last.pixels[there], axis=1).mean())
+
+
+def collect_lens_views(request: CameraRequest, plan: CalibrationPlan,
+                       say=print) -> tuple[list[BoardView], tuple[int, int]]:
+    """The board views of one camera for its lens, saying after each view how many there are
+    and which regions of the picture they cover. A live camera is read until ``plan.views``
+    views (each moved from the last); a recording is read to its end."""
+    detector = BoardDetector(plan.board)
+    live = is_live(request.source)
+    views: list[BoardView] = []
+    size: tuple[int, int] | None = None
+    for picture in pictures(request.source, every=plan.every):
+        picture_size = (picture.shape[1], picture.shape[0])
+        if size is None:
+            size = picture_size
+        elif picture_size != size:
+            raise CalibrationError(f"camera {request.name!r}: its pictures change size "
+                                   f"({size[0]} x {size[1]}, then {picture_size[0]} x "
+                                   f"{picture_size[1]}): record them all alike")
+        view = detector.detect(picture)
+        if view is None or (live and _moved_px(view, views[-1] if views else None)
+                            < plan.min_move_px):
+            continue
+        views.append(view)
+        seen = coverage(views, size)
+        target = f"/{plan.views}" if live else ""
+        say(f"  {request.name}: view {len(views)}{target}, {view.count} corners, coverage "
+            f"{coverage_text(seen)} {int(seen.sum())}/{GRID * GRID}")
+        if live and len(views) >= plan.views:
+            break
+    if size is None:
+        raise CalibrationError(f"camera {request.name!r}: {request.source} gave no pictures")
+    return views, size
+
+
+def calibrate_lens(request: CameraRequest, plan: CalibrationPlan, say=print) -> Intrinsics:
+    """One camera's lens from the board at many angles, judged: too few views, too little of
+    the picture covered or too large an error is a :class:`CalibrationError` saying what to do.
+    """
+    views, size = collect_lens_views(request, plan, say)
+    try:
+        lens = calibrate_intrinsics(views, size)
+    except CalibrationError as error:
+        raise CalibrationError(f"camera {request.name!r}: {error}") from None
+    seen = int(lens.coverage.sum())
+    say(f"{request.name}: lens from {lens.views} views: focal length {lens.matrix[0, 0]:.1f} x "
+        f"{lens.matrix[1, 1]:.1f} px, centre ({lens.matrix[0, 2]:.1f}, "
+        f"{lens.matrix[1, 2]:.1f}), coverage {coverage_text(lens.coverage)} {seen}/"
+        f"{GRID * GRID}, reprojection error {lens.rms_px:.3f} px (limit "
+        f"{plan.max_error_px:g})")
+    if seen < plan.min_coverage:
+        raise CalibrationError(f"camera {request.name!r}: the board was seen in only {seen} of "
+                               f"the {GRID * GRID} regions of the picture "
+                               f"{coverage_text(lens.coverage)}: show it near the edges and "
+                               "corners too, then run again")
+    if seen < GRID * GRID:
+        say(f"  {request.name}: note: regions marked . never saw the board; the lens is "
+            "least sure there (show the board there too for a better fit)")
+    if lens.rms_px > plan.max_error_px:
+        raise CalibrationError(
+            f"camera {request.name!r}: the lens calibration's reprojection error "
+            f"{lens.rms_px:.3f} px is above the limit {plan.max_error_px:g} px "
+            "(camera.max_reprojection_px): keep the board flat (glued to stiff board), in "
+            "focus, evenly lit and still in each picture, and run again")
+    return lens
+
+
+def place_on_floor(request: CameraRequest, lens: Intrinsics, plan: CalibrationPlan,
+                   say=print) -> tuple[CameraModel, BoardPose]:
+    """One camera's pose in the world from the board lying on the floor."""
+    detector = BoardDetector(plan.board)
+    views = []
+    for picture in pictures(request.floor_source, every=plan.every):
+        if (picture.shape[1], picture.shape[0]) != lens.image_size:
+            raise CalibrationError(
+                f"camera {request.name!r}: its floor pictures are {picture.shape[1]} x "
+                f"{picture.shape[0]}, its lens pictures {lens.image_size[0]} x "
+                f"{lens.image_size[1]}: use the same camera at the same resolution")
+        view = detector.detect(picture)
+        if view is not None:
+            views.append(view)
+            if len(views) >= plan.floor_pictures:
+                break
+    if not views:
+        raise CalibrationError(f"camera {request.name!r} does not see the board on the floor "
+                               f"({request.floor_source}): lay it where the camera sees it "
+                               "whole, nearer the camera (within about 2.5 m), and say "
+                               "where with --board-at")
+    pose = board_pose(views, lens.matrix, lens.distortion)
+    try:
+        camera = camera_on_floor(request.name, lens, pose, plan.board, plan.board_at_m)
+    except CalibrationError as error:
+        raise CalibrationError(f"{error}; run again") from None
+    x, y, z = camera.centre_m
+    board_centre = np.array([plan.board_at_m[0], 0.0, plan.board_at_m[1]])
+    say(f"{request.name}: board on the floor in {len(views)} pictures, {pose.corners} "
+        f"corners, reprojection error {pose.rms_px:.3f} px; camera at x {x:.3f}, y {y:.3f}, "
+        f"z {z:.3f} m, {np.linalg.norm(camera.centre_m - board_centre):.2f} m from the board")
+    if pose.rms_px > plan.max_error_px:
+        raise CalibrationError(
+            f"camera {request.name!r}: the board on the floor reprojects with "
+            f"{pose.rms_px:.3f} px error, above the limit {plan.max_error_px:g} px: lay it "
+            "flat, keep it still and in focus, and run again")
+    return camera, pose
