@@ -253,8 +253,8 @@ def build_parser() -> argparse.ArgumentParser:
     record.add_argument("--out", type=Path, required=True, help="the C3D file to write")
     record.add_argument("--seconds", type=float,
                         help="stop after this many seconds (default: at Ctrl-C)")
-    record.add_argument("--source", help="usb, natnet, replay or synthetic (default: the "
-                        "tracker.source setting)")
+    record.add_argument("--source", help="auto, usb, natnet, camera, replay or synthetic "
+                        "(default: the tracker.source setting)")
     record.add_argument("--song", help="the song the synthetic source dances (its id in the "
                         "songs folder, or its folder)")
     record.add_argument("--folder", type=Path, help="the songs folder (default: the "
