@@ -8,12 +8,23 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from benchmarks import body, bvh_fk, cameras, evaluate, retarget, session, trackers, tracking
+from benchmarks import (
+    body,
+    bvh_fk,
+    camera_calibration,
+    cameras,
+    evaluate,
+    retarget,
+    session,
+    trackers,
+    tracking,
+)
 from clonemotion.atomicfile import write_atomic
 from clonemotion.corpus import corpus_dir
 from clonemotion.runtime import tune_allocator
 
-SUITES = (bvh_fk, retarget, evaluate, body, trackers, tracking, cameras, session)
+SUITES = (bvh_fk, retarget, evaluate, body, trackers, tracking, cameras,
+          camera_calibration, session)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -207,3 +207,26 @@ def test_pictures_from_nowhere_say_what_to_check(tmp_path) -> None:
     with pytest.raises(TrackerError, match="no pictures"):
         next(pictures(str(tmp_path)))
     assert source_of(" 2 ") == 2 and source_of("/dev/video0") == "/dev/video0"
+
+
+def test_corners_found_again_on_the_board_plane_place_far_cameras_better() -> None:
+    # the benchmark's finding on other cameras: 21 -> 8 mm at 2.5-3 m; here the true lens, so
+    # only the corners differ
+    from clonemotion.tracking.charuco import Intrinsics, refined_board_pose
+
+    lens = Intrinsics(SIZE, MATRIX, DISTORTION, 0.0, 0, np.ones((3, 3), bool))
+    rotation, translation = floor_board_placement(SPEC)
+    detector = BoardDetector(SPEC)
+    rng = np.random.default_rng(5)
+    plain, refined = [], []
+    for eye in ([-1.0, 1.9, -2.2], [0.2, 1.7, -2.3], [1.1, 1.5, -2.1]):
+        truth = camera_looking_at("far", SIZE, MATRIX, DISTORTION, eye, [0.0, 0.7, 0.0])
+        shots = [render_view(SPEC, truth, rotation, translation, rng=rng) for _ in range(2)]
+        views = [detector.detect(shot) for shot in shots]
+        for poses, pose in ((plain, board_pose(views, MATRIX, DISTORTION)),
+                            (refined, refined_board_pose(shots, views, MATRIX, DISTORTION,
+                                                         SPEC.square_m))):
+            camera = camera_on_floor("far", lens, pose, SPEC)
+            poses.append(np.linalg.norm(camera.centre_m - truth.centre_m))
+    assert np.mean(refined) < 0.015
+    assert np.mean(refined) < 0.7 * np.mean(plain)

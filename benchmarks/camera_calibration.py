@@ -1,0 +1,119 @@
+"""Camera calibration with the ChArUco board, on pictures rendered from known cameras.
+
+Data: three 640 x 480 cameras with different lenses (focal lengths 520-700 px, barrel
+distortion), each shown the default board (7 x 5 squares of 110 mm) at 20 random placements
+1.1-2.2 m away and tilted up to 40 degrees (``charuco.sweep_poses``), then the board lying on
+the floor where the player stands, seen from the screen side 2.5-3.1 m away by cameras aimed
+at the play area (three pictures each); blur 0.6 px, sensor noise 2 grey levels. No corpus file
+is needed: the truth is the geometry the pictures were rendered from.
+
+Figures:
+``charuco_focal_length_error_max.rendered_640x480`` (%, goal <= 1: the issue's "focal length
+within 1 %") the worst of fx, fy over the three lenses;
+``charuco_lens_reprojection_rms_pct_of_a_pixel.rendered_640x480`` (%, the lens fit's RMS
+reprojection error as a percentage of one pixel: 10 % is 0.1 px; the figure units have no px);
+``charuco_floor_camera_position_error_mean`` / ``_max.rendered_2.5_3m`` (mm, goal <= 5: the
+issue's "extrinsics within 5 mm") where each camera comes out against where it is, with the
+lens it calibrated; ``..._mean.rendered_2.5_3m_true_lens`` (mm) the same with the true lens: what
+the board on the floor alone contributes; ``..._mean.rendered_2.5_3m_detector_corners`` (mm)
+with the detector's corners as they are, not found again on the board's plane
+(``charuco.refine_on_board``);
+``charuco_floor_reprojection_rms_pct_of_a_pixel.rendered_2.5_3m`` (%);
+``charuco_detect.640x480`` (ms a picture) and ``charuco_lens_fit.20_views`` (ms).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.common import Figure, best_time_s
+
+LENSES = (  # name, fx, fy, cx, cy, distortion, eye (m), aimed at (m)
+    ("left", 605.0, 603.0, 318.0, 243.0, (-0.09, 0.03, 0.0005, 0.0004, 0.0),
+     (-1.0, 1.9, -2.2), (0.0, 0.8, 0.0)),
+    ("middle", 520.0, 519.0, 325.0, 236.0, (-0.14, 0.06, -0.0006, 0.0003, 0.0),
+     (0.15, 1.7, -1.9), (0.0, 0.8, 0.0)),
+    ("right", 700.0, 698.0, 321.0, 241.0, (-0.05, 0.01, 0.0002, -0.0005, 0.0),
+     (1.1, 1.5, -2.1), (0.0, 0.6, 0.0)),
+)
+VIEWS = 20
+FLOOR_PICTURES = 3
+SIZE = (640, 480)
+
+
+def run(corpus: Path) -> list[Figure]:
+    from clonemotion.tracking.camera_model import CameraModel
+    from clonemotion.tracking.charuco import (
+        BoardDetector,
+        BoardSpec,
+        Intrinsics,
+        board_pose,
+        calibrate_intrinsics,
+        camera_looking_at,
+        camera_on_floor,
+        floor_board_placement,
+        refined_board_pose,
+        render_view,
+        sweep_poses,
+    )
+
+    spec = BoardSpec()
+    detector = BoardDetector(spec)
+    rng = np.random.default_rng(2026)
+    floor = floor_board_placement(spec)
+    focal_errors, lens_rms, floor_rms, errors, true_lens_errors = [], [], [], [], []
+    plain_errors = []
+    detect_s, fit_s = [], []
+    for name, fx, fy, cx, cy, distortion, eye, target in LENSES:
+        matrix = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+        distortion = np.array(distortion)
+        own = CameraModel(name, SIZE, matrix, distortion, np.eye(3), np.zeros(3))
+        views = []
+        for rotation, translation in sweep_poses(spec, own, VIEWS, rng):
+            picture = render_view(spec, own, rotation, translation, rng=rng)
+            started = time.perf_counter()
+            view = detector.detect(picture)
+            detect_s.append(time.perf_counter() - started)
+            if view is not None:
+                views.append(view)
+        lens = calibrate_intrinsics(views, SIZE)
+        fit_s.append(best_time_s(lambda views=views: calibrate_intrinsics(views, SIZE),
+                                 repeats=1))
+        focal_errors += [abs(lens.matrix[0, 0] / fx - 1), abs(lens.matrix[1, 1] / fy - 1)]
+        lens_rms.append(lens.rms_px)
+        truth = camera_looking_at(name, SIZE, matrix, distortion, eye, target)
+        shots = [render_view(spec, truth, *floor, rng=rng) for _ in range(FLOOR_PICTURES)]
+        seen = [detector.detect(shot) for shot in shots]
+        if any(view is None for view in seen):
+            raise RuntimeError(f"camera {name} of the benchmark does not see the floor board")
+        pose = refined_board_pose(shots, seen, lens.matrix, lens.distortion, spec.square_m)
+        floor_rms.append(pose.rms_px)
+        errors.append(np.linalg.norm(camera_on_floor(name, lens, pose, spec).centre_m
+                                     - truth.centre_m))
+        true = Intrinsics(SIZE, matrix, distortion, 0.0, VIEWS, lens.coverage)
+        true_pose = refined_board_pose(shots, seen, matrix, distortion, spec.square_m)
+        true_lens_errors.append(np.linalg.norm(
+            camera_on_floor(name, true, true_pose, spec).centre_m - truth.centre_m))
+        plain_pose = board_pose(seen, lens.matrix, lens.distortion)
+        plain_errors.append(np.linalg.norm(
+            camera_on_floor(name, lens, plain_pose, spec).centre_m - truth.centre_m))
+    return [
+        Figure("charuco_focal_length_error_max.rendered_640x480", max(focal_errors) * 100, "%"),
+        Figure("charuco_lens_reprojection_rms_pct_of_a_pixel.rendered_640x480",
+               float(np.mean(lens_rms)) * 100, "%"),
+        Figure("charuco_floor_camera_position_error_mean.rendered_2.5_3m",
+               float(np.mean(errors)) * 1000, "mm"),
+        Figure("charuco_floor_camera_position_error_max.rendered_2.5_3m",
+               float(np.max(errors)) * 1000, "mm"),
+        Figure("charuco_floor_camera_position_error_mean.rendered_2.5_3m_true_lens",
+               float(np.mean(true_lens_errors)) * 1000, "mm"),
+        Figure("charuco_floor_camera_position_error_mean.rendered_2.5_3m_detector_corners",
+               float(np.mean(plain_errors)) * 1000, "mm"),
+        Figure("charuco_floor_reprojection_rms_pct_of_a_pixel.rendered_2.5_3m",
+               float(np.mean(floor_rms)) * 100, "%"),
+        Figure("charuco_detect.640x480", float(np.median(detect_s)) * 1000, "ms"),
+        Figure("charuco_lens_fit.20_views", float(np.mean(fit_s)) * 1000, "ms"),
+    ]
