@@ -131,3 +131,48 @@ def test_malformed_arguments_are_refused(tmp_path, capsys) -> None:
     assert main(["calibrate", "cameras", "--out", str(tmp_path / "c.toml"), "--camera",
                  "a=0", "--camera", "a=1"]) == 1
     assert "must differ" in capsys.readouterr().err
+
+
+def test_a_live_camera_collects_moved_views_then_waits_for_the_floor_board(
+        recordings, tmp_path, capsys, monkeypatch) -> None:
+    """Camera 0 stands for a live camera (its pictures are the recording's, each twice, as a
+    camera repeats a still board): repeated views are skipped, the lens phase stops at
+    --views, and the floor phase waits for Enter."""
+    import clonemotion.tracking.charuco as charuco
+
+    lens = list(charuco.pictures(str(recordings / "left" / "lens")))
+    floor = list(charuco.pictures(str(recordings / "left" / "floor")))
+    calls, prompts = [], []
+
+    def live_pictures(source, *, every=1):
+        assert source == 0
+        calls.append(source)
+        return iter([p for p in lens for _ in range(2)] if len(calls) == 1 else floor)
+
+    monkeypatch.setattr(charuco, "pictures", live_pictures)
+    monkeypatch.setattr("builtins.input", lambda *a: prompts.append(a) or "")
+    out = tmp_path / "cameras.toml"
+    assert main(["calibrate", "cameras", "--out", str(out), "--camera", "left=0",
+                 "--views", "12", "--board-at", f"{BOARD_AT[0]},{BOARD_AT[1]}"]) == 0
+    said = capsys.readouterr().out
+    assert "left: view 12/12," in said and "view 13" not in said
+    assert "show the board to camera 0" in said and "lay the board flat on the floor" in said
+    assert len(prompts) == 1 and len(calls) == 2
+    whole = read_camera_calibration_file(out)
+    assert whole.cameras[0].source == 0 and whole.cameras[0].views == 12
+
+
+def test_a_live_floor_phase_without_a_terminal_says_what_to_do(recordings, tmp_path, capsys,
+                                                                monkeypatch) -> None:
+    import clonemotion.tracking.charuco as charuco
+
+    lens = list(charuco.pictures(str(recordings / "left" / "lens")))
+    monkeypatch.setattr(charuco, "pictures", lambda source, *, every=1: iter(lens))
+
+    def no_terminal(*_):
+        raise EOFError
+
+    monkeypatch.setattr("builtins.input", no_terminal)
+    assert main(["calibrate", "cameras", "--out", str(tmp_path / "c.toml"), "--camera",
+                 "left=0", "--views", "10"]) == 1
+    assert "press Enter" in capsys.readouterr().err
