@@ -187,6 +187,14 @@ def build_parser() -> argparse.ArgumentParser:
     calibrate_cameras.add_argument("--max-error", type=float, help="largest reprojection "
                                    "error accepted, px (default: camera.max_reprojection_px)")
     calibrate_cameras.set_defaults(handler=_calibrate_cameras)
+    calibrate_board = calibrate_commands.add_parser(
+        "board", help="write the ChArUco board of `calibrate cameras` as a picture to print "
+        "(its sizes: the camera.board_square_m and board_marker_m settings)")
+    calibrate_board.add_argument("--out", type=Path, required=True,
+                                 help="the PNG file to write")
+    calibrate_board.add_argument("--dpi", type=int, default=150,
+                                 help="printer dots per inch (default: 150)")
+    calibrate_board.set_defaults(handler=_calibrate_board)
 
     retarget = commands.add_parser(
         "retarget", help="a song's dance on a player's body, its contacts kept")
@@ -661,6 +669,30 @@ def _calibrate_cameras(args: argparse.Namespace) -> int:
     write_camera_calibration(out, calibrated, plan.board, now)
     print(f"wrote {out}: {len(calibrated)} camera{'s' if len(calibrated) > 1 else ''} "
           f"({', '.join(names)})")
+    return 0
+
+
+def _calibrate_board(args: argparse.Namespace) -> int:
+    import cv2
+
+    from clonemotion.atomicfile import write_atomic
+    from clonemotion.tracking.charuco import BoardSpec, board_image
+
+    if args.out.is_dir() or not args.out.parent.is_dir():
+        raise ConfigError(f"--out {args.out}: name a file in an existing folder")
+    if not 50 <= args.dpi <= 1200:
+        raise ConfigError(f"--dpi {args.dpi}: give 50 to 1200 dots per inch")
+    board = BoardSpec.from_config(args.settings)
+    image = board_image(board, args.dpi / 0.0254, margin_m=board.square_m / 2)
+    ok, png = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    if not ok:
+        raise ConfigError(f"--out {args.out}: the picture could not be encoded as PNG")
+    write_atomic(args.out, png.tobytes())
+    width_m, height_m = board.size_m
+    print(f"wrote {args.out}: {image.shape[1]} x {image.shape[0]} px at {args.dpi} dpi; print "
+          f"it at 100 % (the squares {board.square_m * 1000:g} mm, the board "
+          f"{width_m * 1000:.0f} x {height_m * 1000:.0f} mm), glue it flat, measure a square "
+          "and set camera.board_square_m and board_marker_m to what you measure")
     return 0
 
 

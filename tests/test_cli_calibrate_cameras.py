@@ -176,3 +176,18 @@ def test_a_live_floor_phase_without_a_terminal_says_what_to_do(recordings, tmp_p
     assert main(["calibrate", "cameras", "--out", str(tmp_path / "c.toml"), "--camera",
                  "left=0", "--views", "10"]) == 1
     assert "press Enter" in capsys.readouterr().err
+
+
+def test_the_board_to_print_is_the_board_the_calibration_finds(tmp_path, capsys) -> None:
+    out = tmp_path / "board.png"
+    assert main(["calibrate", "board", "--out", str(out), "--dpi", "100"]) == 0
+    assert "print it at 100 %" in capsys.readouterr().out
+    image = cv2.imread(str(out), cv2.IMREAD_GRAYSCALE)
+    px_per_m = 100 / 0.0254
+    assert image.shape[1] == pytest.approx((7 + 1) * 0.11 * px_per_m, abs=2)
+    from clonemotion.tracking.charuco import BoardDetector
+
+    view = BoardDetector(SPEC).detect(cv2.resize(image, None, fx=0.5, fy=0.5,
+                                                 interpolation=cv2.INTER_AREA))
+    assert view is not None and view.count == 24
+    assert main(["calibrate", "board", "--out", str(out), "--dpi", "5"]) == 1
