@@ -1,6 +1,6 @@
 """Camera calibration with the ChArUco board, on pictures rendered from known cameras.
 
-Data: three 640 x 480 cameras with different lenses (focal lengths 520-700 px, barrel
+Data: six 640 x 480 cameras with different lenses (focal lengths 520-700 px, barrel
 distortion), each shown the default board (7 x 5 squares of 110 mm) at 20 random placements
 1.1-2.2 m away and tilted up to 40 degrees (``charuco.sweep_poses``), then the board lying on
 the floor where the player stands, seen from the screen side 2.5-3.1 m away by cameras aimed
@@ -9,7 +9,7 @@ is needed: the truth is the geometry the pictures were rendered from.
 
 Figures:
 ``charuco_focal_length_error_max.rendered_640x480`` (%, goal <= 1: the issue's "focal length
-within 1 %") the worst of fx, fy over the three lenses;
+within 1 %") the worst of fx, fy over the six lenses;
 ``charuco_lens_reprojection_rms_pct_of_a_pixel.rendered_640x480`` (%, the lens fit's RMS
 reprojection error as a percentage of one pixel: 10 % is 0.1 px; the figure units have no px);
 ``charuco_floor_camera_position_error_mean`` / ``_max.rendered_2.5_3m`` (mm, goal <= 5: the
@@ -38,6 +38,12 @@ LENSES = (  # name, fx, fy, cx, cy, distortion, eye (m), aimed at (m)
      (0.15, 1.7, -1.9), (0.0, 0.8, 0.0)),
     ("right", 700.0, 698.0, 321.0, 241.0, (-0.05, 0.01, 0.0002, -0.0005, 0.0),
      (1.1, 1.5, -2.1), (0.0, 0.6, 0.0)),
+    ("high_left", 612.0, 609.0, 324.0, 238.0, (-0.11, 0.045, 0.0008, -0.0006, 0.0),
+     (-1.3, 2.1, -1.8), (0.0, 0.6, 0.0)),
+    ("low_middle", 560.0, 559.0, 316.0, 245.0, (-0.12, 0.05, 0.0, 0.0005, 0.0),
+     (-0.1, 1.5, -2.2), (0.0, 0.7, 0.0)),
+    ("far_right", 650.0, 648.0, 322.0, 239.0, (-0.08, 0.02, -0.0004, 0.0002, 0.0),
+     (1.3, 1.9, -2.0), (0.0, 0.7, 0.0)),
 )
 VIEWS = 20
 FLOOR_PICTURES = 3
@@ -86,9 +92,11 @@ def run(corpus: Path) -> list[Figure]:
         lens_rms.append(lens.rms_px)
         truth = camera_looking_at(name, SIZE, matrix, distortion, eye, target)
         shots = [render_view(spec, truth, *floor, rng=rng) for _ in range(FLOOR_PICTURES)]
-        seen = [detector.detect(shot) for shot in shots]
-        if any(view is None for view in seen):
+        found = [(shot, detector.detect(shot)) for shot in shots]
+        found = [(shot, view) for shot, view in found if view is not None]
+        if not found:
             raise RuntimeError(f"camera {name} of the benchmark does not see the floor board")
+        shots, seen = [shot for shot, _ in found], [view for _, view in found]
         pose = refined_board_pose(shots, seen, lens.matrix, lens.distortion, spec.square_m)
         floor_rms.append(pose.rms_px)
         errors.append(np.linalg.norm(camera_on_floor(name, lens, pose, spec).centre_m

@@ -159,10 +159,15 @@ def render_view(spec: BoardSpec, camera: CameraModel, board_rotation: np.ndarray
     nearest_m = float(np.min(depth[~behind])) if (~behind).any() else 1.0
     px_per_m = float(np.clip(2.0 * k * camera.matrix[0, 0] / max(nearest_m, 1e-3), 1000.0,
                              8000.0))
-    texture = board_image(spec, px_per_m, margin_m=margin_m)
-    # Texture pixel centres at integers: board metre x sits at (x + margin) * px_per_m - 0.5.
-    map_x = ((on_board[:, 0] + margin_m) * px_per_m - 0.5).astype(np.float32)
-    map_y = ((on_board[:, 1] + margin_m) * px_per_m - 0.5).astype(np.float32)
+    # A whole number of texture pixels to a square and to the border: every chessboard edge
+    # then lies exactly where the geometry puts it (rounding each edge to a texture pixel
+    # moved corners by up to 0.1 camera pixel on far boards).
+    px_per_m = round(spec.square_m * px_per_m) / spec.square_m
+    margin_px = round(margin_m * px_per_m)
+    texture = board_image(spec, px_per_m, margin_m=margin_px / px_per_m)
+    # Texture pixel centres at integers: board metre x sits at x * px_per_m + margin - 0.5.
+    map_x = (on_board[:, 0] * px_per_m + margin_px - 0.5).astype(np.float32)
+    map_y = (on_board[:, 1] * px_per_m + margin_px - 0.5).astype(np.float32)
     map_x[behind] = -10.0
     map_y[behind] = -10.0
     shape = (height * k, width * k)
@@ -327,7 +332,7 @@ def board_pose(views: Sequence[BoardView], matrix: np.ndarray,
                      rms, len(pixels))
 
 
-WINDOW_FRACTION = 0.15  # corner window on the plane, of a square (clear of the markers)
+WINDOW_FRACTION = 0.2  # corner window on the plane, of a square (0.15: 5.9 mm, 0.2: 4.4 mm)
 
 
 def refine_on_board(picture: np.ndarray, view: BoardView, pose: BoardPose, matrix: np.ndarray,
@@ -370,7 +375,7 @@ def refined_board_pose(pictures: Sequence[np.ndarray], views: Sequence[BoardView
                        rounds: int = 2) -> BoardPose:
     """:func:`board_pose` with the corners found again on the board's plane
     (:func:`refine_on_board`), ``rounds`` times. On rendered floor views 2.5-3 m away it took
-    the camera position error from 21 to 8 mm (mean of three cameras)."""
+    the camera position error from 15 to 3.9 mm (mean of six cameras; 7.8 mm the worst)."""
     pose = board_pose(views, matrix, distortion)
     pairs = [(picture, view) for picture, view in zip(pictures, views)
              if view is not None and view.count >= MIN_CORNERS]
