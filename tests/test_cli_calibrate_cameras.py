@@ -191,3 +191,20 @@ def test_the_board_to_print_is_the_board_the_calibration_finds(tmp_path, capsys)
                                                  interpolation=cv2.INTER_AREA))
     assert view is not None and view.count == 24
     assert main(["calibrate", "board", "--out", str(out), "--dpi", "5"]) == 1
+
+
+def test_a_live_camera_that_does_not_see_the_board_says_so(recordings, tmp_path, capsys,
+                                                            monkeypatch) -> None:
+    """A live camera never ends: 150 pictures without the board give a hint while the lens
+    views are collected, and end the floor phase with an error saying where to lay it."""
+    import clonemotion.tracking.charuco as charuco
+
+    lens = list(charuco.pictures(str(recordings / "left" / "lens")))
+    blank = [np.full((480, 640), 90, np.uint8)] * 150
+    monkeypatch.setattr(charuco, "pictures", lambda source, *, every=1: iter(blank + lens))
+    monkeypatch.setattr("builtins.input", lambda *a: "")
+    assert main(["calibrate", "cameras", "--out", str(tmp_path / "c.toml"), "--camera",
+                 "left=0", "--views", "10"]) == 1
+    captured = capsys.readouterr()
+    assert "left: no new view in 150 pictures: the board is not seen" in captured.out
+    assert "does not see the board on the floor" in captured.err

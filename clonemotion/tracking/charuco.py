@@ -18,6 +18,13 @@ up, its top edge toward the screen and its centre where the player stands (or at
 ``centre_m = (x, z)`` on the floor). So board +x is world +X, board +y is world +Z (toward the
 player's back) and board +z is world -Y (into the floor): :data:`BOARD_TO_WORLD`.
 
+**Extrinsics** — every camera sees the board on the floor at the same placement, so each
+camera's pose in the board's frame (planar PnP, :func:`board_pose`) is its pose in the world;
+no camera-to-camera step is needed. At 2.5-3 m the floor board's squares are 15-25 px and
+squashed: the detector's corners there are off by 0.1-0.4 px, so :func:`refined_board_pose`
+finds them again on the board's plane (measured on rendered views of six cameras: 15 mm mean
+camera position error with the detector's corners, 3.9 mm refined, 7.8 mm the worst).
+
 OpenCV ≥ 4.7 calibration path: :class:`cv2.aruco.CharucoDetector` ``detectBoard`` →
 ``board.matchImagePoints`` → :func:`cv2.calibrateCamera`; the poses by :func:`cv2.solvePnP`.
 Cameras are :class:`~clonemotion.tracking.camera_model.CameraModel` (``x_cam = rotation @
@@ -535,6 +542,7 @@ class CalibrationPlan:
     every: int = 1  # of a video or live camera, look at one picture in so many
     min_move_px: float = 20.0  # a live view counts when the corners moved this much
     floor_pictures: int = 5
+    patience: int = 150  # live pictures without the board before a hint (lens) or giving up
     board_at_m: tuple[float, float] = (0.0, 0.0)
     min_coverage: int = 5  # of the GRID x GRID regions
 
@@ -557,6 +565,7 @@ def collect_lens_views(request: CameraRequest, plan: CalibrationPlan,
     live = is_live(request.source)
     views: list[BoardView] = []
     size: tuple[int, int] | None = None
+    idle = 0
     for picture in pictures(request.source, every=plan.every):
         picture_size = (picture.shape[1], picture.shape[0])
         if size is None:
@@ -568,7 +577,13 @@ def collect_lens_views(request: CameraRequest, plan: CalibrationPlan,
         view = detector.detect(picture)
         if view is None or (live and _moved_px(view, views[-1] if views else None)
                             < plan.min_move_px):
+            idle += 1
+            if live and idle % plan.patience == 0:
+                say(f"  {request.name}: no new view in {idle} pictures: "
+                    + ("move the board to another angle or part of the picture" if view
+                       else "the board is not seen; show it whole, in focus and lit"))
             continue
+        idle = 0
         views.append(view)
         seen = coverage(views, size)
         target = f"/{plan.views}" if live else ""
@@ -617,7 +632,7 @@ def place_on_floor(request: CameraRequest, lens: Intrinsics, plan: CalibrationPl
                    say=print) -> tuple[CameraModel, BoardPose]:
     """One camera's pose in the world from the board lying on the floor."""
     detector = BoardDetector(plan.board)
-    views, seen = [], []
+    views, seen, missed = [], [], 0
     for picture in pictures(request.floor_source, every=plan.every):
         if (picture.shape[1], picture.shape[0]) != lens.image_size:
             raise CalibrationError(
@@ -630,6 +645,10 @@ def place_on_floor(request: CameraRequest, lens: Intrinsics, plan: CalibrationPl
             seen.append(picture)
             if len(views) >= plan.floor_pictures:
                 break
+        else:
+            missed += 1
+            if is_live(request.floor_source) and missed >= plan.patience:
+                break  # a live camera never ends by itself
     if not views:
         raise CalibrationError(f"camera {request.name!r} does not see the board on the floor "
                                f"({request.floor_source}): lay it where the camera sees it "
