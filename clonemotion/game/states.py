@@ -54,6 +54,14 @@ class _Screen:
     def view(self, cabinet: Cabinet, now_s: float) -> dict:
         return {"credits": cabinet.credits.display()}
 
+    @staticmethod
+    def _game_started(cabinet: Cabinet, action: Action, now_s: float) -> bool:
+        """START with a credit (or in free play) begins a game."""
+        if action is Action.START and cabinet.credits.can_start():
+            cabinet.credits.start_game(now_s)
+            return True
+        return False
+
 
 class Attract(_Screen):
     """Logo, how to play, a demo play by the synthetic dancer, high scores; round again."""
@@ -79,10 +87,7 @@ class Attract(_Screen):
 
     def action(self, cabinet: Cabinet, action: Action, now_s: float) -> str | None:
         super().action(cabinet, action, now_s)
-        if action is Action.START and cabinet.credits.can_start():
-            cabinet.credits.start_game(now_s)
-            return "start"
-        return None
+        return "start" if self._game_started(cabinet, action, now_s) else None
 
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
         _, screen, elapsed = self._screen(now_s)
@@ -414,10 +419,7 @@ class GameOver(_Screen):
 
     def action(self, cabinet: Cabinet, action: Action, now_s: float) -> str | None:
         super().action(cabinet, action, now_s)
-        if action is Action.START and cabinet.credits.can_start():
-            cabinet.credits.start_game(now_s)
-            return "continue"
-        return None
+        return "continue" if self._game_started(cabinet, action, now_s) else None
 
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
         return "done" if now_s - self.entered_s >= GAME_OVER_S else None
