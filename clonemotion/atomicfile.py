@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 from clonemotion.errors import FileWriteError
@@ -17,31 +18,41 @@ def write_atomic(path: str | Path, data: bytes | str) -> None:
     Raises :class:`FileWriteError` naming the file when it cannot be written; the old file, if
     any, is then left as it was.
     """
-    target = Path(path)
     payload = data.encode("utf-8") if isinstance(data, str) else data
+    replace_atomic(path, lambda temporary: temporary.write_bytes(payload))
+
+
+def replace_atomic(path: str | Path, write: Callable[[Path], object],
+                   suffix: str = ".tmp") -> None:
+    """Replace ``path`` with what ``write`` puts in the temporary file it is given (for
+    libraries that write a file by name themselves), in one atomic step; the temporary file
+    ends in ``suffix``. Errors as :func:`write_atomic`'s (a library's RuntimeError too)."""
+    target = Path(path)
     if target.is_dir():
         raise FileWriteError(f"cannot write {target}: it is a folder; name a file")
     if not target.parent.is_dir():
         raise FileWriteError(f"cannot write {target}: the folder {target.parent} does not "
                              "exist")
     try:
-        handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
-                                             dir=target.parent)
+        handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix,
+                                        dir=target.parent)
+        os.close(handle)
     except OSError as error:
         raise FileWriteError(f"cannot write {target}: {error.strerror}") from None
+    temporary = Path(name)
     try:
         os.chmod(temporary, _mode_for(target))
-        with os.fdopen(handle, "wb") as stream:
-            stream.write(payload)
-            stream.flush()
+        write(temporary)
+        with open(temporary, "rb+") as stream:
             os.fsync(stream.fileno())
         os.replace(temporary, target)
-    except OSError as error:
-        Path(temporary).unlink(missing_ok=True)
-        raise FileWriteError(f"cannot write {target}: {error.strerror or error}; the old "
-                             "file, if any, is unchanged") from None
+    except (OSError, RuntimeError) as error:
+        temporary.unlink(missing_ok=True)
+        reason = error.strerror if isinstance(error, OSError) and error.strerror else error
+        raise FileWriteError(f"cannot write {target}: {reason}; the old file, if any, is "
+                             "unchanged") from None
     except BaseException:
-        Path(temporary).unlink(missing_ok=True)
+        temporary.unlink(missing_ok=True)
         raise
     _sync_directory(target.parent)
 

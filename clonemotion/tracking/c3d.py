@@ -23,8 +23,6 @@ flushed to disk and renamed over the target, so a power cut leaves the old file 
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +30,7 @@ from typing import Literal
 
 import numpy as np
 
+from clonemotion.atomicfile import replace_atomic
 from clonemotion.errors import FileWriteError, MarkerFileError
 from clonemotion.kinematics.markers import MARKERS
 from clonemotion.tracking.frame import MarkerFrame
@@ -263,39 +262,5 @@ def write_marker_c3d(path: str | Path, frames: Sequence[MarkerFrame], rate_hz: f
     c3d.add_parameter("POINT", "X_SCREEN", "+X")
     c3d.add_parameter("POINT", "Y_SCREEN", "+Y")
     c3d["data"]["points"] = points
-    try:
-        # ezc3d adds ".c3d" to any other name it is given
-        handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp.c3d",
-                                             dir=target.parent)
-        os.close(handle)
-    except OSError as error:
-        raise FileWriteError(f"cannot write {target}: {error.strerror}") from None
-    try:
-        c3d.write(temporary)
-        with open(temporary, "rb+") as stream:
-            os.fsync(stream.fileno())
-        os.chmod(temporary, 0o666 & ~_umask())
-        os.replace(temporary, target)
-    except (OSError, RuntimeError) as error:
-        Path(temporary).unlink(missing_ok=True)
-        raise FileWriteError(f"cannot write {target}: {error}; the old file, if any, is "
-                             "unchanged") from None
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    try:
-        directory = os.open(target.parent, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(directory)
-    except OSError:
-        pass
-    finally:
-        os.close(directory)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
+    # ezc3d adds ".c3d" to any other name it is given
+    replace_atomic(target, lambda temporary: c3d.write(str(temporary)), suffix=".tmp.c3d")
