@@ -224,6 +224,31 @@ SETTINGS: tuple[Setting, ...] = (
     Setting("input", "import_folder", str, "",
             "Folder the operator menu imports song folders from (a USB stick's mount point); "
             "empty looks in /media, /run/media and /mnt."),
+    # [display]: the window and what it shows (clonemotion.render).
+    Setting("display", "width", int, 1280, "Width of the game's picture in pixels.",
+            _between(320, 7680)),
+    Setting("display", "height", int, 720, "Height of the game's picture in pixels.",
+            _between(240, 4320)),
+    Setting("display", "fullscreen", bool, False,
+            "Fill the screen (a cabinet) instead of opening a window (a desk)."),
+    Setting("display", "vsync", bool, True,
+            "Wait for the screen's refresh before showing each frame (no tearing)."),
+    Setting("display", "screen", int, 0,
+            "Which screen the game opens on when several are plugged in (0: the first).",
+            _between(0, 15)),
+    Setting("display", "facing", str, "mirror",
+            "How the character faces the player: mirror (it faces you and dances mirrored, as "
+            "a teacher facing a class; you copy it like a mirror) or behind (seen from behind, "
+            "not mirrored). The judge always compares you with the dance as you should do it.",
+            _one_of("mirror", "behind")),
+    # [audio]: music and sounds (clonemotion.audio).
+    Setting("audio", "music_volume", float, 0.8, "Volume of the music (0 to 1).",
+            _between(0.0, 1.0)),
+    Setting("audio", "effects_volume", float, 0.6,
+            "Volume of the judgement, coin and menu sounds (0 to 1).", _between(0.0, 1.0)),
+    Setting("audio", "buffer_samples", int, 1024,
+            "Mixer buffer in samples: smaller is less latency, too small crackles (256 to "
+            "8192).", _between(256, 8192)),
     # [camera], calibration (clonemotion.tracking.charuco, `clonemotion calibrate cameras`).
     Setting("camera", "calibration_file", str, "cameras.toml",
             "Calibration file of the tracking cameras, written by `clonemotion calibrate "

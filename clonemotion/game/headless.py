@@ -186,9 +186,12 @@ class DancerAtTheCabinet:
 
 
 def run_headless(machine: Machine, script: Script,
-                 report: Callable[[str], None] = print) -> Run:
+                 report: Callable[[str], None] = print,
+                 on_tick: Callable[[Machine, float], bool | None] | None = None) -> Run:
     """Run the cabinet on the script's simulated clock; ``report`` gets a line per change of
-    screen and per result, and one for presses never done."""
+    screen and per result, and one for presses never done. ``on_tick`` (a renderer taking
+    frames offscreen, a test stopping at a moment) is called after every tick; it ends the run
+    early by answering True."""
     dancer = DancerAtTheCabinet(script)
     presses = list(script.presses)
     step = 1.0 / TICK_HZ
@@ -210,6 +213,8 @@ def run_headless(machine: Machine, script: Script,
                 dancer.new_game()
             report(_line(machine, transition))
         shown = len(machine.transitions)
+        if on_tick is not None and on_tick(machine, now):
+            break
         if not presses and machine.state.name == "attract" and machine.transitions:
             break
         tick += 1

@@ -136,3 +136,8 @@ class Machine:
 
     def view(self, now_s: float) -> dict:
         return {"state": self.state.name, **self.state.view(self.cabinet, now_s)}
+
+    def dance(self, now_s: float) -> Any:
+        """What the screen shown dances (a ``states.Dance``), or None: the display's character."""
+        dance = getattr(self.state, "dance", None)
+        return None if dance is None else dance(self.cabinet, now_s)

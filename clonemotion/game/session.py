@@ -123,6 +123,17 @@ class Session:
     def moment_score(self) -> float:
         return self._judge.moment_score
 
+    @property
+    def flashes(self) -> tuple:
+        """The judgements made so far, in time order (each key's once its window has closed)."""
+        return tuple(self._judge.flashes)
+
+    def latest(self) -> MarkerFrame | None:
+        """The last frame taken (music time; NaN where not seen), or None before the first."""
+        if not self._times:
+            return None
+        return MarkerFrame(self._times[-1], self._positions[-1], self._visible[-1])
+
     def recorded(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The frames the session took, as it took them: times ``(F,)``, markers ``(F, 5, 3)``
         (NaN where not seen), visibility ``(F, 5)``."""

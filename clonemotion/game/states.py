@@ -6,9 +6,11 @@ conventions in NOTES.md (StepMania's attract loop, its wheel and its name entry)
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-from clonemotion.body.calibrate import calibrate, calibration_of_body
+from clonemotion.body.calibrate import BodyCalibration, calibrate, calibration_of_body
 from clonemotion.errors import CalibrationError
 from clonemotion.game.cabinet import Cabinet, song_length_s
 from clonemotion.game.dancer import DanceMarkers
@@ -16,6 +18,8 @@ from clonemotion.game.machine import Action
 from clonemotion.game.practice import practice_plan
 from clonemotion.game.session import PlaySetup, Session
 from clonemotion.kinematics.body import Body
+from clonemotion.motion import Motion
+from clonemotion.songs import Song
 from clonemotion.tracking.frame import MarkerFrame
 
 ATTRACT_SCREENS = (("logo", 5.0), ("how_to_play", 25.0), ("demo", 60.0), ("high_scores", 10.0))
@@ -35,6 +39,23 @@ NAME_TIMEOUT_S = 30.0
 NAME_ALPHABET = "ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 "
 PRACTICE_OFFER_S = 10.0
 GAME_OVER_S = 10.0
+
+
+@dataclass(frozen=True)
+class Dance:
+    """What a screen has danced, for the display (the play, practice, the attract demo):
+    ``motion`` is the song's dance on ``calibration``'s body (motion time = music time minus the
+    song's ``offset_s``), ``session`` the play judging it, at music time ``music_t_s``, of the
+    stretch ``start_s``..``end_s`` (music time)."""
+
+    song: Song
+    motion: Motion
+    session: Session
+    music_t_s: float
+    speed: float
+    calibration: BodyCalibration
+    start_s: float
+    end_s: float
 
 
 class _Screen:
@@ -103,6 +124,7 @@ class Attract(_Screen):
         song = cabinet.rng.choice(cabinet.songs)
         calibration = calibration_of_body(Body.from_stature(DEFAULT_STATURE_M))
         motion, chart = cabinet.prepared(song, calibration)
+        self.demo_calibration = calibration
         self.demo_markers = DanceMarkers(motion)
         self.demo_rng = np.random.default_rng(cabinet.rng.randrange(2**32))
         self.demo_song = song
@@ -121,6 +143,14 @@ class Attract(_Screen):
         seen = np.ones(markers.shape[1], dtype=bool)
         for t, m in zip(music, markers):
             self.demo.feed(MarkerFrame(float(t), m, seen))
+
+    def dance(self, cabinet: Cabinet, now_s: float) -> Dance | None:
+        """The demo play while it is shown."""
+        if self.demo is None or self._screen(now_s)[1] != "demo":
+            return None
+        motion, _ = cabinet.prepared(self.demo_song, self.demo_calibration)
+        return Dance(self.demo_song, motion, self.demo, now_s - self.demo_started_s, 1.0,
+                     self.demo_calibration, 0.0, song_length_s(self.demo_song))
 
     def view(self, cabinet: Cabinet, now_s: float) -> dict:
         rounds, screen, elapsed = self._screen(now_s)
@@ -221,6 +251,12 @@ class Calibration(_Screen):
             return None
         return "calibrated"
 
+    def latest(self) -> MarkerFrame | None:
+        """The last tracker frame seen here (for the silhouette the player matches)."""
+        if not self.t_s:
+            return None
+        return MarkerFrame(self.t_s[-1], self.positions[-1], self.visible[-1])
+
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
         if now_s - self.entered_s >= CALIBRATION_TIMEOUT_S:
             cabinet.player = calibration_of_body(Body.from_stature(DEFAULT_STATURE_M))
@@ -261,6 +297,11 @@ class Play(_Screen):
     def music_t_s(self, cabinet: Cabinet, host_s: float) -> float:
         latency_s = cabinet.setup.offset_ms / 1000.0
         return self.music_start_s + self.speed * (host_s - self.zero_host_s - latency_s)
+
+    def dance(self, cabinet: Cabinet, now_s: float) -> Dance:
+        motion, _ = cabinet.prepared(cabinet.song, cabinet.setup.calibration)
+        return Dance(cabinet.song, motion, cabinet.session, self.music_t_s(cabinet, now_s),
+                     self.speed, cabinet.setup.calibration, self.music_start_s, self.music_end_s)
 
     def frame(self, cabinet: Cabinet, frame: MarkerFrame, now_s: float) -> str | None:
         music = self.music_t_s(cabinet, frame.t_s)
