@@ -92,3 +92,11 @@ class StoreError(CloneMotionError):
         if hint:
             message = f"{message} ({hint})"
         super().__init__(message)
+
+
+class DisplayError(CloneMotionError):
+    """No picture can be made: no window, no OpenGL context, a shader that does not build."""
+
+
+class AudioError(CloneMotionError):
+    """A sound or the music cannot be played (no sound device, a file that does not decode)."""
