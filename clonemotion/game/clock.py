@@ -234,3 +234,33 @@ class FixedStepper:
         self.run += due - first
         self.dropped += dropped
         return Steps(first, tuple(self.time_of(k) for k in range(first, due)), dropped)
+
+
+class GameTime:
+    """The time the window host gives the state machine (``now_s`` of the screens): host time,
+    except while a song's music plays, when it follows the music so that the dance on the
+    screen and the judge keep to what the player hears.
+
+    A playing screen's music time is ``start_s + speed * (now_s - zero_s - latency)``
+    (``states.Play``), and the music starts at ``now_s = zero_s``; so while the music plays,
+    ``now_s = zero_s + audio_s`` (the smoothed position into what the mixer plays). The
+    host passes that as ``music_now_s``; between songs (and with no sound) it passes None and
+    game time runs on at host speed from where it was. Game time never goes back: a mixer that
+    started late holds it until the music catches up. Tracker samples are stamped on the host
+    clock; :meth:`game_s` turns a stamp into game time (the offset of the last update).
+    """
+
+    def __init__(self) -> None:
+        self.offset_s = 0.0  # game time minus host time
+        self._now_s = -math.inf
+
+    def update(self, host_s: float, music_now_s: float | None = None) -> float:
+        """Game time at host time ``host_s``."""
+        if music_now_s is not None and math.isfinite(music_now_s):
+            self.offset_s = float(music_now_s) - float(host_s)
+        self._now_s = max(self._now_s, float(host_s) + self.offset_s)
+        return self._now_s
+
+    def game_s(self, host_stamp_s: float) -> float:
+        """A host-clock stamp (a tracker sample's arrival) in game time."""
+        return float(host_stamp_s) + self.offset_s

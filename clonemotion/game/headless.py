@@ -25,6 +25,11 @@ A script is TOML::
     after_s = 2.0
     action = "start"
 
+    [[screenshot]]           # a picture of the screen (hosts that draw: the window)
+    on = "play"              # or t_s, as for a press
+    after_s = 5.0
+    file = "play.png"        # relative to the script's folder
+
 The presses are taken in order: each waits for its time, or for its screen to be up for
 ``after_s`` (counted from when it last came up). The host stops at ``end_s``, or once every
 press is done and the cabinet is back in its attract loop; presses never done (the cabinet
@@ -74,6 +79,16 @@ class Press:
 
 
 @dataclass(frozen=True)
+class Shot:
+    """A screenshot at ``t_s``, or ``after_s`` after the screen ``on`` comes up, to ``path``."""
+
+    path: Path
+    t_s: float | None = None
+    on: str | None = None
+    after_s: float = 0.0
+
+
+@dataclass(frozen=True)
 class Script:
     presses: tuple[Press, ...]
     players: tuple[Dancer, ...]
@@ -81,6 +96,7 @@ class Script:
     end_s: float = 3600.0
     settings: dict = field(default_factory=dict)
     path: Path | None = None
+    shots: tuple[Shot, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -100,10 +116,11 @@ def load_script(path: str | Path) -> Script:
         raise ConfigError(f"{path}: no such script") from None
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as error:
         raise ConfigError(f"{path}: cannot be read as TOML ({error})") from None
-    unknown = set(document) - {"seed", "end_s", "players", "press", "settings"}
+    unknown = set(document) - {"seed", "end_s", "players", "press", "settings", "screenshot"}
     if unknown:
         raise ConfigError(f"{path}: unknown keys {', '.join(sorted(unknown))} (a script has "
-                          "seed, end_s, [settings], [[players]] and [[press]])")
+                          "seed, end_s, [settings], [[players]], [[press]] and "
+                          "[[screenshot]])")
     settings = document.get("settings", {})
     if not isinstance(settings, dict):
         raise ConfigError(f"{path}: settings must be a table of [settings.<section>] tables")
@@ -127,6 +144,25 @@ def load_script(path: str | Path) -> Script:
                               f"which the cabinet does not have (screens: "
                               f"{', '.join(SCREEN_NAMES)})")
         presses.append(press)
+    shots = []
+    for number, entry in enumerate(document.get("screenshot", []), start=1):
+        try:
+            if ("t_s" in entry) == ("on" in entry) or set(entry) - {"file", "t_s", "on",
+                                                                   "after_s"}:
+                raise ValueError
+            shot = Shot(path.parent / str(entry["file"]),
+                        float(entry["t_s"]) if "t_s" in entry else None,
+                        str(entry["on"]) if "on" in entry else None,
+                        float(entry.get("after_s", 0.0)))
+        except (KeyError, TypeError, ValueError):
+            raise ConfigError(f"{path}: screenshot {number} needs a file and either t_s "
+                              f"(seconds) or on (a screen) with after_s; it is {entry!r}") \
+                from None
+        if shot.on is not None and shot.on not in SCREEN_NAMES:
+            raise ConfigError(f"{path}: screenshot {number} waits for the screen {shot.on!r}, "
+                              f"which the cabinet does not have (screens: "
+                              f"{', '.join(SCREEN_NAMES)})")
+        shots.append(shot)
     players = []
     for number, entry in enumerate(document.get("players", [{}]), start=1):
         try:
@@ -145,7 +181,7 @@ def load_script(path: str | Path) -> Script:
         seed, end_s = int(document.get("seed", 0)), float(document.get("end_s", 3600.0))
     except (TypeError, ValueError):
         raise ConfigError(f"{path}: seed must be a whole number and end_s seconds") from None
-    return Script(tuple(presses), tuple(players), seed, end_s, settings, path)
+    return Script(tuple(presses), tuple(players), seed, end_s, settings, path, tuple(shots))
 
 
 class DancerAtTheCabinet:
@@ -185,6 +221,54 @@ class DancerAtTheCabinet:
         return self._markers[key].at(music_t_s - song.offset_s)
 
 
+class ScriptedCabinet:
+    """What a script does at a cabinet, whichever host runs it: its presses when they are due,
+    its dancers' tracker frames, and a line per change of screen. The headless host runs it on
+    a simulated clock; the window host on its own (a demo, the test under a virtual screen)."""
+
+    def __init__(self, script: Script, report: Callable[[str], None] = print) -> None:
+        self.script = script
+        self.report = report
+        self.dancer = DancerAtTheCabinet(script)
+        self.presses = list(script.presses)
+        self._shown = 0
+
+    def press(self, machine: Machine, now_s: float) -> None:
+        """The presses due at ``now_s``, in order."""
+        while self.presses and _due(self.presses[0], machine, now_s):
+            machine.action(self.presses.pop(0).action, now_s)
+
+    def dance(self, machine: Machine, now_s: float) -> None:
+        """The players' tracker frame at ``now_s``, on the screens that watch them."""
+        if machine.watching:
+            frame = self.dancer.frame(machine, now_s)
+            if frame is not None:
+                machine.frame(frame, now_s)
+
+    def follow(self, machine: Machine) -> None:
+        """Report the changes of screen since the last call (a new game: the next player)."""
+        for transition in machine.transitions[self._shown:]:
+            if transition.target == "calibration":
+                self.dancer.new_game()
+            self.report(_line(machine, transition))
+        self._shown = len(machine.transitions)
+
+    @property
+    def finished(self) -> bool:
+        """Every press done, and the cabinet back in its attract loop."""
+        return not self.presses and self._shown > 0
+
+    def finish(self, machine: Machine) -> Run:
+        if self.presses:
+            first = self.presses[0]
+            waiting = f"at {first.t_s:g} s" if first.t_s is not None else \
+                f"{first.after_s:g} s into {first.on}"
+            self.report(f"{len(self.presses)} presses never done: the first is "
+                        f"{first.action.value} ({waiting}), but the cabinet went another way; "
+                        f"it ended on {machine.state.name}")
+        return Run(machine.transitions, tuple(self.presses))
+
+
 def run_headless(machine: Machine, script: Script,
                  report: Callable[[str], None] = print,
                  on_tick: Callable[[Machine, float], bool | None] | None = None) -> Run:
@@ -192,40 +276,25 @@ def run_headless(machine: Machine, script: Script,
     screen and per result, and one for presses never done. ``on_tick`` (a renderer taking
     frames offscreen, a test stopping at a moment) is called after every tick; it ends the run
     early by answering True."""
-    dancer = DancerAtTheCabinet(script)
-    presses = list(script.presses)
+    scripted = ScriptedCabinet(script, report)
     step = 1.0 / TICK_HZ
     frame_every = max(1, int(round(TICK_HZ / TRACKER_HZ)))
     machine.begin(0.0)
-    shown = 0
     tick = 0
     now = 0.0
     while now <= script.end_s:
-        while presses and _due(presses[0], machine, now):
-            machine.action(presses.pop(0).action, now)
+        scripted.press(machine, now)
         machine.tick(now)
-        if machine.watching and tick % frame_every == 0:
-            frame = dancer.frame(machine, now)
-            if frame is not None:
-                machine.frame(frame, now)
-        for transition in machine.transitions[shown:]:
-            if transition.target == "calibration":
-                dancer.new_game()
-            report(_line(machine, transition))
-        shown = len(machine.transitions)
+        if tick % frame_every == 0:
+            scripted.dance(machine, now)
+        scripted.follow(machine)
         if on_tick is not None and on_tick(machine, now):
             break
-        if not presses and machine.state.name == "attract" and machine.transitions:
+        if scripted.finished and machine.state.name == "attract":
             break
         tick += 1
         now = tick * step
-    if presses:
-        first = presses[0]
-        waiting = f"at {first.t_s:g} s" if first.t_s is not None else \
-            f"{first.after_s:g} s into {first.on}"
-        report(f"{len(presses)} presses never done: the first is {first.action.value} "
-               f"({waiting}), but the cabinet went another way; it ended on {machine.state.name}")
-    return Run(machine.transitions, tuple(presses))
+    return scripted.finish(machine)
 
 
 def _due(press: Press, machine: Machine, now_s: float) -> bool:
