@@ -1,0 +1,348 @@
+"""What the cabinet sounds like: the :class:`AudioDirector` turns the frames the display shows
+into music and sounds.
+
+The host calls :meth:`AudioDirector.update` once per display frame with that frame's
+:class:`~clonemotion.render.view.FrameView`; the director compares it with the frame before and
+drives the mixer:
+
+- a dance (play, practice, the attract demo): its music starts when the dance's countdown ends,
+  from the stretch's ``start_s`` at its ``speed`` (practice: time-stretched, prepared in the
+  background during the lead-in), and stops when the dance ends or changes (the next practice
+  step). The attract demo is heard only when the screen's ``sound`` allows
+  (``cabinet.attract_sound_every``), as is the jingle at the start of each attract round;
+- the song wheel's preview (``screen["preview"]``): faded in from the song's preview start,
+  faded out when the wheel moves, looped after its length;
+- a judgement sound when a key posture's flashes appear: one per key, the best tier among its
+  markers (an unseen marker makes none);
+- coin when the credits shown go up, start when a game starts, menu move and select on the
+  song wheel, the name entry and the operator menu.
+
+**The clock**: :meth:`AudioDirector.clock_position_s` is what the host gives
+:class:`~clonemotion.game.clock.MusicClock` as the audio position during a dance: seconds of
+output into the dance's stretch, so that ``music_t_s = start_s + speed * position`` (less the
+latency offset). It is the mixer's position while the music plays; before the music starts it
+counts the lead-in on the host's clock (negative), and with no sound (no device, a song whose
+music does not play, a failure mid-song) it is the system-clock continuation, so the game runs on.
+
+The director only reads the views; it changes nothing in the game. Host times are arguments.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from clonemotion.audio.mixer import RATE_HZ, Mixer, open_mixer
+from clonemotion.audio.music import MusicPlayer
+from clonemotion.audio.sounds import JUDGEMENTS, SoundBank, judgement_sound
+from clonemotion.errors import CloneMotionError
+from clonemotion.game.states import TAIL_S
+
+if TYPE_CHECKING:  # the views are only read: no need to import the display's code
+    from clonemotion.render.view import FrameView
+
+PREVIEW_FADE_IN_MS = 600
+PREVIEW_FADE_OUT_MS = 400
+PREVIEW_REST_S = 1.0  # silence between the end of a preview and its next round
+DANCE_FADE_OUT_MS = 250  # the music's end when a dance is left (no click)
+SECTION_MARGIN_S = 0.5  # practice: music stretched past the stretch's tail, in music seconds
+SAME_FLASH_S = 1e-3  # two flashes made this close in music time belong to one key posture
+_CREDITS = re.compile(r"CREDITS? (\d+)(?:\s+(\d+)/\d+)?")
+_GAME_STARTS = {("attract", "calibration"), ("game_over", "select")}
+
+SongMusic = Path | Mapping[str, Path] | Callable[[str], Path | None]
+
+
+def _music_lookup(songs: SongMusic) -> Callable[[str], Path | None]:
+    """A function from a song id to its music file, from a songs folder, a mapping or one."""
+    if callable(songs):
+        return songs
+    if isinstance(songs, Mapping):
+        return lambda song_id: None if songs.get(song_id) is None else Path(songs[song_id])
+    folder = Path(songs)
+    cache: dict[str, Path | None] = {}
+
+    def from_folder(song_id: str) -> Path | None:
+        if song_id not in cache:
+            from clonemotion.songs import load_song
+
+            try:
+                cache[song_id] = load_song(folder / song_id, check_media=False).music_file
+            except CloneMotionError:
+                cache[song_id] = None
+        return cache[song_id]
+
+    return from_folder
+
+
+def _credits_shown(screen: Mapping[str, Any]) -> tuple[int, int] | None:
+    """(credits, coins towards the next) from the credit line, None when it shows none."""
+    match = _CREDITS.search(str(screen.get("credits") or ""))
+    if match is None:
+        return None
+    return int(match.group(1)), int(match.group(2) or 0)
+
+
+def _menu_place(view: FrameView) -> tuple[Any, Any] | None:
+    """Where a menu is: (which page, where on it) — a change of the first is a select, of the
+    second a move. None on screens without a menu."""
+    screen = view.screen
+    if view.state == "select":
+        return ("wheel", screen.get("index"))
+    if view.state == "name_entry":
+        return (screen.get("position"), screen.get("name"))
+    if view.state == "operator":
+        return ((screen.get("page"), screen.get("title")),
+                (screen.get("cursor"), screen.get("index"), screen.get("digit"),
+                 screen.get("entered")))
+    return None
+
+
+class _DanceMusic:
+    """The music of one dance: when it starts (host time) and from where."""
+
+    def __init__(self, key: tuple, path: Path | None, start_s: float, end_s: float,
+                 speed: float, from_s: float, starts_now_s: float, audible: bool) -> None:
+        self.key = key
+        self.path = path
+        self.start_s = start_s
+        self.speed = speed
+        self.from_s = from_s
+        self.until_s = None if speed == 1.0 else end_s + TAIL_S + SECTION_MARGIN_S
+        self.starts_now_s = starts_now_s
+        self.audible = audible and path is not None
+        self.started = False
+
+
+class AudioDirector:
+    """Drives the music and the sounds from the frames shown (see the module docstring).
+
+    ``songs``: the songs folder, a mapping of song id to music file, or a function giving it.
+    ``player`` and ``sounds`` default to the real ones on ``mixer``; tests give recorders."""
+
+    def __init__(self, mixer: Mixer, songs: SongMusic, config=None, *,
+                 player: MusicPlayer | None = None, sounds: SoundBank | None = None) -> None:
+        self.mixer = mixer
+        self.config = config
+        self.player = player if player is not None else MusicPlayer(mixer)
+        self.sounds = sounds if sounds is not None else SoundBank(mixer)
+        self._music_of = _music_lookup(songs)
+        self._previous: FrameView | None = None
+        self._dance: _DanceMusic | None = None
+        self._flashes_seen: list[float] = []  # music times the flashes shown were made at
+        self._preview: tuple | None = None  # (song, from_s, length_s) playing
+        self._preview_restart_s: float | None = None
+        self._jingle_round: int | None = None
+        self._missing: dict[str, str] = {}  # song id: why its music does not play
+
+    # -- every frame -----------------------------------------------------------------------
+
+    def update(self, view: FrameView, now_s: float) -> None:
+        """One display frame: start, stop and play what changed since the last one."""
+        previous = self._previous
+        self._previous = view
+        self._interface(previous, view)
+        self._attract(view)
+        self._preview_music(view, now_s)
+        self._dance_music(view, now_s)
+
+    def clock_position_s(self, now_s: float) -> float | None:
+        """The audio position for MusicClock during a dance (None when none is shown):
+        seconds of output into the dance's stretch, negative before its music starts."""
+        dance = self._dance
+        if dance is None:
+            return None
+        if not dance.started:
+            return float(now_s) - dance.starts_now_s
+        return (dance.from_s - dance.start_s) / dance.speed + self.player.position_s(now_s)
+
+    def device_lost(self, now_s: float) -> None:
+        """The host saw the sound device go (pygame.AUDIODEVICEREMOVED, not a capture device):
+        everything continues on the system clock, silent."""
+        self.player.device_lost("the sound device was removed; the game runs on the system "
+                                "clock", now_s)
+
+    # -- what the operator sees -------------------------------------------------------------
+
+    def status(self) -> tuple[str, ...]:
+        """Lines for the HUD: nothing while the sound works."""
+        if not self.mixer.available:
+            return ("no sound: running on the system clock",)
+        lines = []
+        if self.player.failed and self.player.on_system_clock:
+            lines.append("music failed: running on the system clock")
+        return tuple(lines)
+
+    def doctor_lines(self) -> list[str]:
+        """What ``clonemotion doctor`` and the operator's device page say about the sound in
+        this running game (the mixer, a failure, songs whose music does not play)."""
+        lines = doctor_lines(self.config, self.mixer) if self.config is not None else \
+            _mixer_lines(self.mixer)
+        if self.mixer.available and self.player.failed:
+            lines.append(f"audio: last song: {self.player.failed}")
+        lines += [f"audio: {song}: {why}" for song, why in sorted(self._missing.items())]
+        return lines
+
+    def close(self) -> None:
+        self.player.close()
+
+    # -- the parts ----------------------------------------------------------------------------
+
+    def _interface(self, previous: FrameView | None, view: FrameView) -> None:
+        if previous is None:
+            return
+        shown, before = _credits_shown(view.screen), _credits_shown(previous.screen)
+        if shown is not None and before is not None and shown > before:
+            self.sounds.play("coin")
+        if (previous.state, view.state) in _GAME_STARTS:
+            self.sounds.play("start")
+        elif previous.state == "select" and view.state == "play":
+            self.sounds.play("menu_select")
+        elif previous.state == view.state:
+            place, was = _menu_place(view), _menu_place(previous)
+            if place is not None and was is not None and place != was:
+                self.sounds.play("menu_select" if place[0] != was[0] else "menu_move")
+
+    def _attract(self, view: FrameView) -> None:
+        if view.state != "attract":
+            self._jingle_round = None
+            return
+        screen = view.screen
+        round_ = screen.get("round")
+        if screen.get("screen") == "logo" and screen.get("sound") and \
+                round_ != self._jingle_round:
+            self._jingle_round = round_
+            self.sounds.play("attract_jingle")
+
+    def _preview_music(self, view: FrameView, now_s: float) -> None:
+        preview = view.screen.get("preview") if view.state == "select" else None
+        wanted = None if preview is None else (preview.get("song"), float(preview["from_s"]),
+                                               float(preview["length_s"]))
+        if wanted != self._preview:
+            if self._preview is not None:
+                self.player.fade_out(PREVIEW_FADE_OUT_MS)
+            self._preview = wanted
+            self._preview_restart_s = None
+            if wanted is not None:
+                self._play_preview(now_s)
+            return
+        if wanted is None:
+            return
+        if self._preview_restart_s is None:
+            if self.player.position_s(now_s) >= wanted[2]:
+                self.player.fade_out(int(PREVIEW_REST_S * 1000))
+                self._preview_restart_s = now_s + 2 * PREVIEW_REST_S
+        elif now_s >= self._preview_restart_s:
+            self._preview_restart_s = None
+            self._play_preview(now_s)
+
+    def _play_preview(self, now_s: float) -> None:
+        song, from_s, _ = self._preview
+        path = self._path(song)
+        if path is not None:
+            self.player.play(path, from_s, now_s=now_s, fade_in_ms=PREVIEW_FADE_IN_MS)
+
+    def _dance_music(self, view: FrameView, now_s: float) -> None:
+        dance = view.dance
+        key = None if dance is None else (view.state, dance.song_id, dance.start_s,
+                                          dance.end_s, dance.speed)
+        current = self._dance
+        if current is not None and current.key != key:
+            if current.started and current.audible:
+                self.player.fade_out(DANCE_FADE_OUT_MS)
+            self._dance = current = None
+        if dance is None:
+            return
+        audible = view.state != "attract" or bool(view.screen.get("sound"))
+        if current is None:
+            current = self._dance = self._begin(key, dance, now_s, audible)
+            self._flashes_seen = [self._made_at(mark, dance) for mark in dance.flashes]
+        else:
+            self._judge(dance, audible)
+        if not current.started and now_s >= current.starts_now_s:
+            current.started = True
+            if current.audible:
+                self.player.play(current.path, current.from_s, current.speed, now_s=now_s,
+                                 until_s=current.until_s)
+                if self.player.failed and self.mixer.available:
+                    self._missing[dance.song_id] = self.player.failed
+
+    def _begin(self, key: tuple, dance, now_s: float, audible: bool) -> _DanceMusic:
+        """A new dance: when its music starts, and (practice) its section prepared."""
+        path = self._path(dance.song_id) if audible else None
+        countdown_s = max(0.0, dance.start_s - dance.music_t_s) / dance.speed
+        from_s = dance.start_s
+        if countdown_s == 0.0 and dance.speed == 1.0:  # joined after it began (the demo)
+            from_s = max(dance.start_s, dance.music_t_s)
+        music = _DanceMusic(key, path, dance.start_s, dance.end_s, dance.speed, from_s,
+                            float(now_s) + countdown_s, audible)
+        if music.audible and music.speed != 1.0:
+            self.player.prepare(path, music.from_s, music.speed, music.until_s)
+        return music
+
+    @staticmethod
+    def _made_at(mark, dance) -> float:
+        """The music time a flash was made at (its age is in wall seconds)."""
+        return dance.music_t_s - mark.age_s * dance.speed
+
+    def _judge(self, dance, audible: bool) -> None:
+        """One judgement sound for the newest key posture whose flashes just appeared."""
+        horizon = dance.music_t_s - 5.0 * max(dance.speed, 1.0)
+        self._flashes_seen = [t for t in self._flashes_seen if t >= horizon]
+        new: dict[float, list[str]] = {}
+        for mark in dance.flashes:
+            made = self._made_at(mark, dance)
+            if any(abs(made - seen) <= SAME_FLASH_S for seen in self._flashes_seen):
+                continue
+            key = next((t for t in new if abs(t - made) <= SAME_FLASH_S), made)
+            new.setdefault(key, []).append(mark.tier)
+        if not new:
+            return
+        self._flashes_seen.extend(new)
+        tiers = new[max(new)]
+        best = min((tier for tier in tiers if tier in JUDGEMENTS), key=JUDGEMENTS.index,
+                   default=None)
+        if best is not None and audible:
+            self.sounds.play(judgement_sound(best))
+
+    def _path(self, song_id: str | None) -> Path | None:
+        if song_id is None:
+            return None
+        path = self._music_of(song_id)
+        if path is None:
+            self._missing[song_id] = "no music file found"
+        return path
+
+
+def _mixer_lines(mixer: Mixer) -> list[str]:
+    if not mixer.available:
+        return [f"audio: {mixer.problem}"]
+    driver = f", driver {mixer.driver}" if mixer.driver else ""
+    return [f"audio: sound works: {mixer.rate_hz} Hz 16-bit stereo, buffer "
+            f"{mixer.buffer_samples} samples ({1000 * mixer.buffer_s:.0f} ms){driver}"]
+
+
+def doctor_lines(config, mixer: Mixer | None = None) -> list[str]:
+    """The doctor's lines on the sound: the settings, and whether the mixer opens (with
+    ``mixer`` the one the game has open; without, one is opened and closed again — unless
+    pygame's mixer is already open, which is then left alone)."""
+    lines = [f"audio: music volume {config['audio.music_volume']:g}, effects volume "
+             f"{config['audio.effects_volume']:g}, buffer {config['audio.buffer_samples']} "
+             f"samples ({1000 * config['audio.buffer_samples'] / RATE_HZ:.0f} ms)"]
+    if mixer is not None:
+        return lines + _mixer_lines(mixer)
+    try:
+        import pygame
+        already = pygame.mixer.get_init() is not None
+    except ImportError:
+        already = False
+    if already:
+        return lines + ["audio: the mixer is open (the game's)"]
+    probe = open_mixer(config)
+    try:
+        return lines + _mixer_lines(probe)
+    finally:
+        probe.close()
+
