@@ -120,10 +120,11 @@ def test_the_music_and_a_judgement_sound_are_heard_at_the_clock_s_time(tmp_path)
     assert rate == RATE
     reference = music[int(FROM_S * RATE):, :].mean(axis=1)
 
-    # the music: its first half second found in the capture, near the start
-    start, score = _lag(mono[:RATE], reference[:RATE // 2])
+    # the music: its first half second found in the capture, starting with a buffer the
+    # mixer took (the capture begins when the device opens, the music some buffers later)
+    start, score = _lag(mono, reference[:RATE // 2])
     assert score > 0.99, f"the capture does not hold the music (correlation {score:.3f})"
-    assert start < 0.2 * RATE
+    assert start % BUFFER == 0
 
     # take the music out (gain fitted before the judgement) and find the judgement sound
     before = int(0.5 * RATE)

@@ -156,7 +156,13 @@ class AudioDirector:
             return None
         if not dance.started:
             return float(now_s) - dance.starts_now_s
-        return (dance.from_s - dance.start_s) / dance.speed + self.player.position_s(now_s)
+        played_s = self.player.position_s(now_s) if dance.audible else \
+            float(now_s) - dance.starts_now_s  # heard nowhere: the host's clock
+        return (dance.from_s - dance.start_s) / dance.speed + played_s
+
+    def music_position_s(self, now_s: float) -> float | None:
+        """The window host's name for :meth:`clock_position_s`."""
+        return self.clock_position_s(now_s)
 
     def device_lost(self, now_s: float) -> None:
         """The host saw the sound device go (pygame.AUDIODEVICEREMOVED, not a capture device):
@@ -272,10 +278,15 @@ class AudioDirector:
     def _begin(self, key: tuple, dance, now_s: float, audible: bool) -> _DanceMusic:
         """A new dance: when its music starts, and (practice) its section prepared."""
         path = self._path(dance.song_id) if audible else None
-        countdown_s = max(0.0, dance.start_s - dance.music_t_s) / dance.speed
+        # A play's music time is what the player hears, the latency (plays.offset_ms) behind
+        # what the mixer plays: the music starts that much before the dance's start. (The
+        # attract demo's time is the host's own.)
+        latency_s = 0.0 if self.config is None or key[0] == "attract" else \
+            float(self.config["plays.offset_ms"]) / 1000.0
+        countdown_s = max(0.0, (dance.start_s - dance.music_t_s) / dance.speed - latency_s)
         from_s = dance.start_s
         if countdown_s == 0.0 and dance.speed == 1.0:  # joined after it began (the demo)
-            from_s = max(dance.start_s, dance.music_t_s)
+            from_s = max(dance.start_s, dance.music_t_s + latency_s)
         music = _DanceMusic(key, path, dance.start_s, dance.end_s, dance.speed, from_s,
                             float(now_s) + countdown_s, audible)
         if music.audible and music.speed != 1.0:
