@@ -51,8 +51,9 @@ class Offscreen:
 
     def render(self, view: FrameView) -> np.ndarray:
         """The picture of ``view``: ``(height, width, 3)`` uint8 RGB, top row first."""
-        self.renderer.draw(view, self.fbo)
-        self.fbo.read_into(self._pixels, components=3, alignment=1)
+        with self.ctx:  # current even if another context was made since
+            self.renderer.draw(view, self.fbo)
+            self.fbo.read_into(self._pixels, components=3, alignment=1)
         rows = np.frombuffer(self._pixels, dtype=np.uint8).reshape(self.height, self.width, 3)
         return rows[::-1].copy()
 
@@ -60,8 +61,9 @@ class Offscreen:
         """Free the renderer, the framebuffer and the context."""
         if self.ctx is None:
             return
-        self.renderer.release()
-        release_framebuffer(self.fbo)
+        with self.ctx:
+            self.renderer.release()
+            release_framebuffer(self.fbo)
         self.ctx.release()
         self.ctx = None
 

@@ -69,7 +69,7 @@ VISOR = (0.08, 0.10, 0.18)
 CHARACTER_TINT = (1.0, 1.0, 1.0, 1.0)
 AVATAR_TINT = (0.35, 1.0, 0.62, 0.3)
 GHOST_TINT = (0.78, 0.84, 1.0)
-NEXT_GHOST_TINT = (1.0, 0.84, 0.28)
+NEXT_GHOST_TINT = (1.0, 0.9, 0.35)
 GHOST_ALPHA = 0.8  # of the view's alpha: the character shows through the arriving ghost
 SILHOUETTE_TINT = (0.55, 0.82, 1.0, 0.38)
 MARKER_COLOUR = (0.35, 1.0, 0.55)
@@ -489,7 +489,7 @@ class Scene:
                 slots = figure_slots(ghost.joints_m)
                 tint = NEXT_GHOST_TINT if ghost.is_next else GHOST_TINT
                 translucent.append((slots, None, (*tint, GHOST_ALPHA * ghost.alpha), 0.85, 1.1,
-                                    0.35 if ghost.is_next else 0.2))
+                                    0.7 if ghost.is_next else 0.2))
                 shadows.append((slots, None, SHADOW_STRENGTH * ghost.alpha))
             if dance.avatar_m is not None:
                 translucent.append((figure_slots(dance.avatar_m), dance.avatar_confidence,
