@@ -373,7 +373,7 @@ def test_a_play_s_music_starts_when_its_countdown_ends_and_stops_with_the_dance(
     audio, player, _ = director()
     assert audio.clock_position_s(9.0) is None
     audio.update(frame("play", 10.0, dance(-2.0)), 10.0)
-    assert audio.clock_position_s(10.5) == pytest.approx(-1.5)  # the lead-in, host time
+    assert audio.clock_position_s(10.5) is None  # the lead-in: the host's clock
     audio.update(frame("play", 11.98, dance(-0.02)), 11.98)
     assert player.calls == []
     audio.update(frame("play", 12.01, dance(0.01)), 12.01)

@@ -20,9 +20,10 @@ drives the mixer:
 **The clock**: :meth:`AudioDirector.clock_position_s` is what the host gives
 :class:`~clonemotion.game.clock.MusicClock` as the audio position during a dance: seconds of
 output into the dance's stretch, so that ``music_t_s = start_s + speed * position`` (less the
-latency offset). It is the mixer's position while the music plays; before the music starts it
-counts the lead-in on the host's clock (negative), and with no sound (no device, a song whose
-music does not play, a failure mid-song) it is the system-clock continuation, so the game runs on.
+latency offset). It is the mixer's position while the music plays, and with no sound (no
+device, a song whose music does not play, a failure mid-song) the system-clock continuation
+from the moment the music should have started, so the game runs on. During the lead-in before
+the music starts, and between dances, it is None: the host's clock runs the game then.
 
 The director only reads the views; it changes nothing in the game. Host times are arguments.
 """
@@ -149,13 +150,16 @@ class AudioDirector:
         self._dance_music(view, now_s)
 
     def clock_position_s(self, now_s: float) -> float | None:
-        """The audio position for MusicClock during a dance (None when none is shown):
-        seconds of output into the dance's stretch, negative before its music starts."""
+        """The audio position for MusicClock while a dance's music plays: seconds of output
+        into the dance's stretch (the system-clock continuation when it is heard nowhere).
+        None when no dance is shown and during a dance's lead-in, before its music starts:
+        the host's clock runs then, and the MusicClock starts afresh (seeks) at the first
+        position."""
         dance = self._dance
         if dance is None:
             return None
-        if not dance.started:
-            return float(now_s) - dance.starts_now_s
+        if not dance.started:  # the lead-in: the host's clock runs the countdown
+            return None
         played_s = self.player.position_s(now_s) if dance.audible else \
             float(now_s) - dance.starts_now_s  # heard nowhere: the host's clock
         return (dance.from_s - dance.start_s) / dance.speed + played_s
