@@ -22,9 +22,18 @@ import pytest
 
 from clonemotion.audio import AudioDirector, MusicPlayer, SoundBank, doctor_lines, open_mixer
 from clonemotion.audio.mixer import INTERFACE_CHANNEL, JUDGEMENT_CHANNEL, Mixer, silent_mixer
-from clonemotion.audio.sounds import JUDGEMENTS, PEAK, SOUND_NAMES, judgement_sound, synthesise
+from clonemotion.audio.music import decode_section
+from clonemotion.audio.sounds import (
+    JUDGEMENTS,
+    PEAK,
+    SOUND_NAMES,
+    judgement_sound,
+    synthesise,
+    to_int16,
+)
 from clonemotion.audio.stretch import time_stretch
 from clonemotion.config import Config, defaults
+from clonemotion.errors import AudioError
 from clonemotion.render.view import DanceView, FlashMark, FrameView
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -211,6 +220,20 @@ def test_a_practice_section_plays_time_stretched_to_one_over_the_speed(mixer):
     player.play(MUSIC, 15.0, 0.5, now_s=0.0, until_s=16.5)
     assert player.failed is None and pygame.mixer.music.get_busy()
     assert player.length_s == pytest.approx(3.0, abs=1 / RATE)
+
+
+@needs_music
+def test_a_section_is_decoded_to_the_sample(tmp_path):
+    import soundfile
+
+    whole, _ = soundfile.read(MUSIC, dtype="float32", always_2d=True)
+    section = decode_section(MUSIC, 15.0, 16.0, 1.0, RATE)
+    assert np.array_equal(section, to_int16(whole[15 * RATE:16 * RATE]))
+    low = tmp_path / "low.ogg"  # a mono file at 22.05 kHz: resampled, made stereo
+    soundfile.write(low, whole[:RATE * 2:2, 0], RATE // 2, format="OGG", subtype="VORBIS")
+    assert decode_section(low, 0.5, 1.5, 1.0, RATE).shape == (RATE, 2)
+    with pytest.raises(AudioError, match="songs check"):
+        decode_section(tmp_path / "none.ogg", 0.0, None, 0.5, RATE)
 
 
 # -- the time-stretch --------------------------------------------------------------------------
@@ -521,6 +544,7 @@ def test_a_song_without_music_is_danced_on_the_system_clock_and_reported():
     audio.update(frame("play", 1.5, dance(0.5)), 1.5)
     assert player.calls == []
     assert audio.clock_position_s(2.0) == pytest.approx(1.0)
+    assert audio.status() == ("no music for first-steps: running on the system clock",)
     assert "audio: first-steps: no music file found" in audio.doctor_lines()
 
 

@@ -113,6 +113,7 @@ class _DanceMusic:
         self.from_s = from_s
         self.until_s = None if speed == 1.0 else end_s + TAIL_S + SECTION_MARGIN_S
         self.starts_now_s = starts_now_s
+        self.wanted = audible  # whether it should be heard (the attract setting)
         self.audible = audible and path is not None
         self.started = False
 
@@ -180,10 +181,12 @@ class AudioDirector:
         """Lines for the HUD: nothing while the sound works."""
         if not self.mixer.available:
             return ("no sound: running on the system clock",)
-        lines = []
+        dance = self._dance
+        if dance is not None and dance.wanted and dance.path is None:
+            return (f"no music for {dance.key[1]}: running on the system clock",)
         if self.player.failed and self.player.on_system_clock:
-            lines.append("music failed: running on the system clock")
-        return tuple(lines)
+            return ("music failed: running on the system clock",)
+        return ()
 
     def doctor_lines(self) -> list[str]:
         """What ``clonemotion doctor`` and the operator's device page say about the sound in

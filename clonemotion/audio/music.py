@@ -15,8 +15,8 @@ started at a position is heard there within a buffer and a few ms. The alternati
 counting its samples would mean queueing chunks and noting each one taken, which steps by a
 chunk (50 ms or more, or gaps when a frame is late): coarser, and fragile.
 
-**Time-stretch**: at ``speed`` other than 1 (practice) the section is decoded with
-``pygame.mixer.Sound`` (in the mixer's own format), stretched by
+**Time-stretch**: at ``speed`` other than 1 (practice) the section alone is decoded (libsndfile,
+resampled to the mixer's rate if the file's differs), stretched by
 :func:`clonemotion.audio.stretch.time_stretch` (same pitch, ``1 / speed`` as long) and played as
 an in-memory WAV through the same music stream, so its position is counted the same way.
 Stretching takes a second or two for a long section: :meth:`MusicPlayer.prepare` does it in a
@@ -39,6 +39,7 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
+import scipy.signal
 
 from clonemotion.audio.mixer import SYSTEM_CLOCK, Mixer
 from clonemotion.audio.sounds import to_int16
@@ -64,23 +65,33 @@ def music_length_s(path: str | Path) -> float:
 
 def decode_section(path: str | Path, from_s: float, until_s: float | None, speed: float,
                    rate_hz: int) -> np.ndarray:
-    """The music from ``from_s`` to ``until_s`` (the end when None), decoded in the mixer's
-    format and time-stretched to ``1 / speed``: int16 ``(n, 2)``. Needs an open mixer."""
-    import pygame
+    """The music from ``from_s`` to ``until_s`` (the end when None) at the mixer's rate, stereo,
+    time-stretched to ``1 / speed``: int16 ``(n, 2)``. Raises :class:`AudioError`.
+
+    Only the section is decoded (libsndfile seeks in the OGG to the sample): a practice section
+    of a long song is ready in a few ms, where decoding the whole file takes a third of a
+    second."""
+    import soundfile
 
     try:
-        sound = pygame.mixer.Sound(str(path))
-    except (pygame.error, FileNotFoundError) as error:
+        with soundfile.SoundFile(str(path)) as music:
+            file_rate = music.samplerate
+            first = min(music.frames, max(0, int(round(from_s * file_rate))))
+            last = music.frames if until_s is None else \
+                min(music.frames, int(round(until_s * file_rate)))
+            music.seek(first)
+            section = music.read(max(0, last - first), dtype="float32", always_2d=True)
+    except (OSError, RuntimeError, soundfile.LibsndfileError) as error:
         raise AudioError(f"{path}: the music does not decode ({error}); check the song with "
                          f"`clonemotion songs check`") from None
-    samples = pygame.sndarray.array(sound)
-    if samples.ndim == 1:
-        samples = samples[:, None]
-    first = max(0, int(round(from_s * rate_hz)))
-    last = len(samples) if until_s is None else min(len(samples), int(round(until_s * rate_hz)))
-    section = samples[first:last].astype(np.float32) / 32768.0
     if section.shape[1] == 1:
         section = np.repeat(section, 2, axis=1)
+    elif section.shape[1] > 2:
+        section = section[:, :2]
+    if file_rate != rate_hz:
+        step = math.gcd(int(file_rate), int(rate_hz))
+        section = scipy.signal.resample_poly(section, rate_hz // step, file_rate // step,
+                                             axis=0).astype(np.float32)
     return to_int16(time_stretch(section, speed, rate_hz))
 
 
