@@ -9,6 +9,8 @@ The views come from the headless cabinet (``tests/render_scenes.py``): the play 
 song with two of the host's status lines, and the results screen 1 s in with the advised
 stretch marked (the scripted player is good enough to get no advice, and the marking is what
 the picture must show). Both are drawn over the renderer's background colour with no scene.
+The same module builds the other screens' views for the tests (the attract loop and the
+operator's pages from a cabinet left alone).
 """
 
 from __future__ import annotations
@@ -39,18 +41,28 @@ STATUS = ("tracker not answering", "no sound: running on the system clock")
 MARKED_S = (20.0, 26.0)
 
 
-def play_view(tmp: Path) -> FrameView:
-    """The play, 12 s into the first song, with two status lines."""
-    machine, now = scene_machine(tmp, "play", 12.0)
-    return FrameViewer().view(machine, now, STATUS)
+# Each screen of the scripted evening and how long after it came up its picture is taken.
+EVENING = {"calibration": 0.5, "select": 0.5, "play": 12.0, "results": 1.0,
+           "name_entry": 0.5, "game_over": 0.5}
 
 
-def results_view(tmp: Path) -> FrameView:
-    """The results screen 1 s in, the stretch ``MARKED_S`` marked as advised."""
-    machine, now = scene_machine(tmp, "results", 1.0)
-    view = FrameViewer().view(machine, now)
-    return dataclasses.replace(view, results=dataclasses.replace(view.results,
-                                                                 marked_s=MARKED_S))
+def evening_views(tmp: Path) -> dict[str, FrameView]:
+    """The scripted evening's screens (:data:`EVENING`), from one run of the cabinet: the play
+    with two status lines, the results with the stretch ``MARKED_S`` marked as advised."""
+    views: dict[str, FrameView] = {}
+
+    def grab(machine, now_s: float) -> bool:
+        name = machine.state.name
+        came_up = machine.transitions[-1].t_s if machine.transitions else 0.0
+        if name in EVENING and name not in views and now_s - came_up >= EVENING[name]:
+            views[name] = FrameViewer().view(machine, now_s, STATUS if name == "play" else ())
+        return len(views) == len(EVENING)
+
+    scene_machine(tmp, until=grab)
+    results = views["results"]
+    views["results"] = dataclasses.replace(results, results=dataclasses.replace(
+        results.results, marked_s=MARKED_S))
+    return views
 
 
 def attract_machine(tmp: Path):
@@ -66,6 +78,54 @@ def advance(machine, start_s: float, end_s: float, step_s: float = 0.25) -> floa
     for now in np.arange(start_s, end_s + 1e-9, step_s):
         machine.tick(float(now))
     return float(now)
+
+
+def attract_and_operator_views(tmp: Path) -> dict[str, FrameView]:
+    """The attract loop's four screens, then the operator menu opened over it: the first page,
+    the tracker test fed 1.5 s of frames (the right hand seen two frames in three, the right
+    foot never), the tracker source's choice, the devices' lines, the PIN page (two digits of
+    four entered), a confirmation and the sync calibration."""
+    from clonemotion.game.machine import Action
+    from clonemotion.game.operator import Confirm, SyncCalibration
+    from clonemotion.tracking.frame import MarkerFrame
+
+    machine = attract_machine(tmp)
+    viewer = FrameViewer()
+    views, now = {}, 0.0
+    for at, screen in ((2.0, "logo"), (12.0, "how_to_play"), (50.0, "demo"),
+                       (95.0, "high_scores")):
+        now = advance(machine, now, at)
+        views[f"attract_{screen}"] = viewer.view(machine, now)
+    machine.action(Action.SERVICE, now)
+    views["operator_menu"] = viewer.view(machine, now)
+    for action in (Action.RIGHT,) * 3 + (Action.SELECT, Action.RIGHT, Action.SELECT):
+        machine.action(action, now)  # Tracker, then Tracker test
+    rng = np.random.default_rng(1)
+    for k in range(90):
+        t_s = now + k / 60.0
+        seen = np.array([True, True, k % 3 != 0, True, False])
+        machine.frame(MarkerFrame(t_s, rng.normal(0.0, 0.5, (5, 3)), seen, sequence=k), t_s)
+    now += 1.5
+    views["operator_tracker_test"] = viewer.view(machine, now)
+    machine.action(Action.SELECT, now)  # closes the test
+    machine.action(Action.LEFT, now)  # back to the tracker source
+    machine.action(Action.SELECT, now)
+    views["operator_choice"] = viewer.view(machine, now)
+    machine.action(Action.BACK, now)
+    for action in (Action.RIGHT, Action.RIGHT, Action.SELECT):
+        machine.action(action, now)  # Devices
+    views["operator_lines"] = viewer.view(machine, now)
+    operator = machine.state
+    operator.unlocked, operator.pin, operator.pin_digits, operator.pin_digit = \
+        False, "1234", [1, 2], 7
+    views["operator_pin"] = viewer.view(machine, now)
+    operator.unlocked = True
+    operator.pages.append(Confirm("Clear the bookkeeping (coins, plays)? Credits held and "
+                                  "high scores stay.", lambda: None))
+    views["operator_confirm"] = viewer.view(machine, now)
+    operator.pages[-1] = SyncCalibration(now)
+    views["operator_sync"] = viewer.view(machine, now + 3.1)
+    return views
 
 
 def render(view: FrameView, width: int, height: int, hud=None, ctx=None) -> np.ndarray:
@@ -115,12 +175,11 @@ def main() -> None:
 
     IMAGES.mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory() as folder:
-        for name, make in (("play", play_view), ("results", results_view)):
-            tmp = Path(folder) / name
-            tmp.mkdir()
-            pixels = render(make(tmp), *REFERENCE_SIZE)
-            save_png(pixels, IMAGES / f"hud_{name}.png")
-            print(f"wrote {IMAGES / f'hud_{name}.png'}")
+        views = evening_views(Path(folder))
+        for name in ("play", "results"):
+            path = IMAGES / f"hud_{name}.png"
+            save_png(render(views[name], *REFERENCE_SIZE), path)
+            print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -130,11 +130,10 @@ class Overlay:
     def text(self, image: TextImage, x: float, y: float,
              colour: Colour = (1.0, 1.0, 1.0, 1.0)) -> None:
         """A string's image (from the atlas) with its top left at ``(x, y)``, put on whole
-        pixels, its colour times ``colour`` (the alpha fades it)."""
+        pixels, its colour times ``colour`` (the alpha fades it). Where the image is in the
+        atlas is read at :meth:`flush`."""
         if colour[3] > 0:
-            x, y = round(x), round(y)
-            self._texts.append((x, y, x + image.width, y + image.height, image.u0, image.v0,
-                                image.u1, image.v1, float(image.page), *colour))
+            self._texts.append((round(x), round(y), image, colour))
 
     def polyline(self, points: np.ndarray | Sequence, colour: Colour,
                  width: float = 2.0) -> None:
@@ -211,7 +210,10 @@ class Overlay:
             batches.append(("soft", np.concatenate(self._soft) if len(self._soft) > 1
                             else self._soft[0]))
         if self._texts and self.atlas is not None:
-            quads = np.array(self._texts, dtype=np.float32)
+            # The images are read now: the cache may have moved one since it was added.
+            quads = np.array([(x, y, x + image.width, y + image.height, image.u0, image.v0,
+                               image.u1, image.v1, image.page, *colour)
+                              for x, y, image, colour in self._texts], dtype=np.float32)
             vertices = np.empty((len(quads), 6, 9), dtype=np.float32)
             vertices[:, :, 0] = quads[:, _X]
             vertices[:, :, 1] = quads[:, _Y]

@@ -3,9 +3,10 @@ atlas (a 2D texture array of a few pages), so a string shown every frame is rend
 whole 2D layer draws with one texture in one call, and a long run holds a fixed set of GL objects.
 
 The cache is a bounded LRU over strings, keyed by (text, size, colour, bold). Strings are packed
-on shelves of a page; when no page has room the least recently used page is emptied (its
-strings evicted, their space released for new ones) and filled again. A page drawn from in the
-current frame (:meth:`TextCache.next_frame` counts frames) is never emptied under it.
+on shelves of a page; when no page has room the least recently drawn page is emptied (its
+strings evicted, their space released for new ones) and filled again. A string of the picture
+being made (:meth:`TextCache.next_frame` counts pictures) is never lost that way: it is drawn
+again onto the emptied page, its :class:`TextImage` updated in place.
 
 Conventions: sizes are pixel heights of the font (``size_px``, pygame's size); colours are
 0..255 RGB; an image's rows run top to bottom (``v0`` is its top edge in the atlas). An image's
@@ -52,10 +53,12 @@ MIN_SIZE_PX = 6
 MAX_SIZE_PX = 400
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class TextImage:
     """A rendered string: ``width`` x ``height`` pixels at ``(u0, v0)``..``(u1, v1)`` of the
-    atlas's ``page``; ``ascent_px`` from its top edge down to the baseline."""
+    atlas's ``page``; ``ascent_px`` from its top edge down to the baseline. The cache moves an
+    image (changing these in place) when it must empty the page it is on while a picture that
+    shows it is being made, so the overlay reads them when it draws."""
 
     page: int
     u0: float
@@ -113,6 +116,7 @@ class Fonts:
             path = self.files[bool(bold)]
             try:
                 font = pygame.font.Font(str(path), size)
+                font.render("Ag", True, (255, 255, 255))  # SDL_ttf opens some junk lazily
             except (OSError, pygame.error) as error:
                 raise DisplayError(f"{path}: the display's font cannot be read ({error}): "
                                    f"restore assets/fonts from the repository "
@@ -141,11 +145,13 @@ class TextCache:
         self._pages = [_Page() for _ in range(pages)]
         self._images: OrderedDict[tuple, TextImage] = OrderedDict()
         self._sizes: OrderedDict[tuple, tuple[int, int]] = OrderedDict()
+        self._used: dict[tuple, int] = {}  # the frame each string was last asked for in
         self.frame = 0
         self.hits = 0
         self.misses = 0
         self.evictions = 0
-        self.dropped = 0  # strings not drawn: every page was in use this frame
+        self.moved = 0  # strings drawn again onto an emptied page (in the current picture)
+        self.dropped = 0  # strings not drawn: the current picture's text fills the atlas
 
     def __len__(self) -> int:
         return len(self._images)
@@ -166,7 +172,7 @@ class TextCache:
         image = self._images.get(key)
         if image is not None:
             self._images.move_to_end(key)
-            self._pages[image.page].used_frame = self.frame
+            self._pages[image.page].used_frame = self._used[key] = self.frame
             self.hits += 1
             return image
         self.misses += 1
@@ -175,15 +181,29 @@ class TextCache:
             self.dropped += 1
             return None
         self._images[key] = image
+        self._used[key] = self.frame
         self._pages[image.page].keys.add(key)
         while len(self._images) > self.capacity:
             old, evicted = self._images.popitem(last=False)
             self._pages[evicted.page].keys.discard(old)
+            del self._used[old]
             self.evictions += 1
         return image
 
     def _render(self, text: str, size_px: int, colour: tuple[int, int, int],
                 bold: bool) -> TextImage | None:
+        surface, ascent = self._surface(text, size_px, colour, bold)
+        width, height = surface.get_size()
+        where = self._place(width, height)
+        if where is None:
+            return None
+        image = TextImage(0, 0.0, 0.0, 0.0, 0.0, width, height, ascent)
+        self._store(image, surface, *where)
+        return image
+
+    def _surface(self, text: str, size_px: int, colour: tuple[int, int, int],
+                 bold: bool) -> tuple[pygame.Surface, int]:
+        """The string drawn (32-bit with alpha, at most a page) and the font's ascent."""
         font = self.fonts.font(size_px, bold)
         page_w, page_h = self.page_size
         if font.size(text)[0] > page_w:
@@ -193,16 +213,21 @@ class TextCache:
             surface = pygame.Surface((1, max(1, font.get_height())), pygame.SRCALPHA)
         if surface.get_bitsize() != 32 or not surface.get_flags() & pygame.SRCALPHA:
             surface = _with_alpha(surface)
-        width, height = surface.get_width(), min(surface.get_height(), page_h)
-        where = self._place(width, height)
-        if where is None:
-            return None
-        page, x, y = where
-        data = pygame.image.tobytes(surface, "RGBA")[:width * height * 4]
-        self.atlas.write(data, viewport=(x, y, page, width, height, 1))
+        if surface.get_height() > page_h:
+            surface = surface.subsurface((0, 0, surface.get_width(), page_h)).copy()
+        return surface, font.get_ascent()
+
+    def _store(self, image: TextImage, surface: pygame.Surface, page: int, x: int,
+               y: int) -> None:
+        """Write a string's pixels at ``(x, y)`` of a page and point its image there."""
+        page_w, page_h = self.page_size
+        width, height = surface.get_size()
+        self.atlas.write(pygame.image.tobytes(surface, "RGBA"),
+                         viewport=(x, y, page, width, height, 1))
         self._pages[page].used_frame = self.frame
-        return TextImage(page, x / page_w, y / page_h, (x + width) / page_w,
-                         (y + height) / page_h, width, height, font.get_ascent())
+        image.page, image.width, image.height = page, width, height
+        image.u0, image.v0 = x / page_w, y / page_h
+        image.u1, image.v1 = (x + width) / page_w, (y + height) / page_h
 
     def _place(self, width: int, height: int) -> tuple[int, int, int] | None:
         page_w, page_h = self.page_size
@@ -210,22 +235,37 @@ class TextCache:
             spot = page.place(width, height, page_w, page_h)
             if spot is not None:
                 return number, *spot
-        free = [n for n, page in enumerate(self._pages) if page.used_frame < self.frame]
-        if not free:
-            return None
-        number = min(free, key=lambda n: self._pages[n].used_frame)  # least recently drawn
+        # No room: empty the page drawn from longest ago. If every page is in this picture,
+        # the strings of the picture on it are drawn again onto it first (moved in place).
+        number = min(range(len(self._pages)), key=lambda n: self._pages[n].used_frame)
         self._empty(number)
         spot = self._pages[number].place(width, height, page_w, page_h)
         return None if spot is None else (number, *spot)
 
     def _empty(self, number: int) -> None:
-        """Evict every string on a page and give its space back."""
+        """Evict the strings on a page and give its space back, but for those asked for in the
+        current picture, which are drawn again onto it."""
+        page_w, page_h = self.page_size
         page = self._pages[number]
+        keep = []
         for key in page.keys:
-            if self._images.pop(key, None) is not None:
+            if self._used.get(key) == self.frame:
+                keep.append(key)
+            elif self._images.pop(key, None) is not None:
+                del self._used[key]
                 self.evictions += 1
         page.keys.clear()
         page.shelves.clear()
+        for key in sorted(keep, key=lambda k: -self._images[k].height):  # tall first: packs
+            surface, _ = self._surface(*key)
+            spot = page.place(*surface.get_size(), page_w, page_h)
+            if spot is None:  # packed in another order they may not all fit again
+                del self._images[key], self._used[key]
+                self.evictions += 1
+                continue
+            self._store(self._images[key], surface, number, *spot)
+            page.keys.add(key)
+            self.moved += 1
 
     def size(self, text: str, size_px: int, bold: bool = False) -> tuple[int, int]:
         """The string's width and height in pixels, without rendering it."""
@@ -279,6 +319,7 @@ class TextCache:
     def release(self) -> None:
         """Release the atlas (the cache cannot draw afterwards)."""
         self._images.clear()
+        self._used.clear()
         for page in self._pages:
             page.keys.clear()
             page.shelves.clear()
