@@ -333,10 +333,19 @@ class RecordingPlayer:
 class RecordingSounds:
     def __init__(self):
         self.played = []
+        self.tracks = []
 
     def play(self, name):
         self.played.append(name)
         return True
+
+    def play_track(self, samples):
+        self.tracks.append(samples)
+        self.played.append("track")
+        return True
+
+    def stop_track(self):
+        self.played.append("stop_track")
 
 
 FIGURE = np.zeros((22, 3), np.float32)
@@ -518,6 +527,32 @@ def test_coins_starts_and_menus_sound_on_what_the_screens_show():
         audio.update(view, view.now_s)
     assert sounds.played == ["coin", "coin", "start", "menu_move", "menu_select", "menu_move",
                              "menu_move", "menu_select", "start"]
+
+
+def test_the_sync_calibration_s_click_is_made_whole_on_the_page_s_beats():
+    audio, _, sounds = director()
+    click = {"first_beat_s": 12.0, "period_s": 0.5, "beats": 36, "count_in": 4}
+    for now, taps in ((10.0, 0), (10.5, 0), (14.0, 1), (14.5, 2)):
+        audio.update(frame("operator", now, page="sync", title="Sync calibration", click=click,
+                           taps=taps, beat=int((now - 12.0) // 0.5), index=0), now)
+    assert sounds.played == ["track"]  # no menu sound on the taps
+    track = sounds.tracks[0]
+    assert len(track) == round(2.0 * RATE) + round(36 * 0.5 * RATE)
+    loud = np.flatnonzero(np.abs(track[:, 0]) > 0.01)
+    assert 0 <= loud[0] - 2 * RATE < RATE // 1000  # the first beat (its 1 ms attack), 2 s on
+    beats = loud[np.concatenate([[True], np.diff(loud) > RATE // 10])]
+    assert np.array_equal(np.diff(beats), np.full(35, RATE // 2))  # exactly a period apart
+    audio.update(frame("operator", 15.0, page="menu", title="Operator menu", cursor=3), 15.0)
+    assert sounds.played == ["track", "stop_track", "menu_select"]
+
+
+def test_the_sound_bank_plays_a_made_up_track(mixer):
+    import pygame
+
+    bank = SoundBank(mixer)
+    assert bank.play_track(np.zeros((RATE, 2), np.float32))
+    assert pygame.mixer.get_busy()
+    bank.stop_track()
 
 
 def test_the_director_reports_what_the_operator_needs():

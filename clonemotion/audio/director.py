@@ -15,7 +15,13 @@ drives the mixer:
 - a judgement sound when a key posture's flashes appear: one per key, the best tier among its
   markers (an unseen marker makes none);
 - coin when the credits shown go up, start when a game starts, menu move and select on the
-  song wheel, the name entry and the operator menu.
+  song wheel, the name entry and the operator menu;
+- the operator's sync calibration's click (``screen["click"]``: beats on the game's clock):
+  made whole when the page shows it, silence up to its first beat then a click per beat
+  (:func:`clonemotion.songs.synth.click_track`), and started at once, so its beats are exactly
+  a period apart; it is heard from the first buffer the mixer takes after that (within one
+  buffer, 23 ms at 1024 samples: set a smaller buffer for a finer calibration). No menu sound
+  plays on that page's taps.
 
 **The clock**: :meth:`AudioDirector.clock_position_s` is what the host gives
 :class:`~clonemotion.game.clock.MusicClock` as the audio position during a dance: seconds of
@@ -30,16 +36,20 @@ The director only reads the views; it changes nothing in the game. Host times ar
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from clonemotion.audio.mixer import RATE_HZ, Mixer, open_mixer
 from clonemotion.audio.music import MusicPlayer
 from clonemotion.audio.sounds import JUDGEMENTS, SoundBank, judgement_sound
 from clonemotion.errors import CloneMotionError
 from clonemotion.game.states import TAIL_S
+from clonemotion.songs.synth import click_track
 
 if TYPE_CHECKING:  # the views are only read: no need to import the display's code
     from clonemotion.render.view import FrameView
@@ -138,6 +148,7 @@ class AudioDirector:
         self._preview_restart_s: float | None = None
         self._jingle_round: int | None = None
         self._missing: dict[str, str] = {}  # song id: why its music does not play
+        self._click: tuple | None = None  # the sync calibration's click playing
 
     # -- every frame -----------------------------------------------------------------------
 
@@ -147,6 +158,7 @@ class AudioDirector:
         self._previous = view
         self._interface(previous, view)
         self._attract(view)
+        self._sync_click(view)
         self._preview_music(view, now_s)
         self._dance_music(view, now_s)
 
@@ -228,6 +240,26 @@ class AudioDirector:
                 round_ != self._jingle_round:
             self._jingle_round = round_
             self.sounds.play("attract_jingle")
+
+    def _sync_click(self, view: FrameView) -> None:
+        click = view.screen.get("click") if view.state == "operator" and \
+            view.screen.get("page") == "sync" else None
+        key = None if click is None else (float(click["first_beat_s"]),
+                                          float(click["period_s"]), int(click["beats"]))
+        if key == self._click:
+            return
+        if self._click is not None:
+            self.sounds.stop_track()
+        self._click = key
+        if key is None:
+            return
+        first_beat_s, period_s, beats = key
+        lead_s = first_beat_s - view.now_s  # the page's times are the game's, as the view's
+        skipped = max(0, math.ceil(-lead_s / period_s - 1e-9))  # beats already gone
+        lead_s += skipped * period_s
+        clicks = click_track(60.0 / period_s, (beats - skipped) * period_s, RATE_HZ)
+        silence = np.zeros((int(round(lead_s * RATE_HZ)), 2), np.float32)
+        self.sounds.play_track(np.concatenate([silence, clicks]))
 
     def _preview_music(self, view: FrameView, now_s: float) -> None:
         preview = view.screen.get("preview") if view.state == "select" else None

@@ -192,6 +192,32 @@ class SoundBank:
             self._sounds[name] = sound
         return self._sounds[name]
 
+    def play_track(self, samples: np.ndarray) -> bool:
+        """Play made-up samples (``(n, 2)`` floats: the sync calibration's clicks) on a free
+        channel, replacing the last such track; whether it was played."""
+        self.stop_track()
+        if not self.mixer.available:
+            return False
+        import pygame
+        try:
+            self._track = pygame.sndarray.make_sound(to_int16(samples))
+            self._track.set_volume(self.mixer.effects_volume)
+            self._track.play()
+        except pygame.error as error:
+            self.mixer.fail(f"sound failed: {error}; the game runs on the system clock")
+            return False
+        return True
+
+    def stop_track(self) -> None:
+        """Stop the track :meth:`play_track` plays, if any."""
+        track, self._track = getattr(self, "_track", None), None
+        if track is not None and self.mixer.available:
+            import pygame
+            try:
+                track.stop()
+            except pygame.error:
+                pass
+
     def play(self, name: str) -> bool:
         """Play a sound now; whether it was played (False on a silent or failed mixer)."""
         if name not in _MAKERS:
