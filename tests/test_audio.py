@@ -541,7 +541,9 @@ def test_the_sync_calibration_s_click_is_made_whole_on_the_page_s_beats():
     loud = np.flatnonzero(np.abs(track[:, 0]) > 0.01)
     assert 0 <= loud[0] - 2 * RATE < RATE // 1000  # the first beat (its 1 ms attack), 2 s on
     beats = loud[np.concatenate([[True], np.diff(loud) > RATE // 10])]
-    assert np.array_equal(np.diff(beats), np.full(35, RATE // 2))  # exactly a period apart
+    # a period apart, to the sample (the louder first-of-four click crosses the threshold a
+    # sample sooner)
+    assert len(beats) == 36 and np.abs(np.diff(beats) - RATE // 2).max() <= 1
     audio.update(frame("operator", 15.0, page="menu", title="Operator menu", cursor=3), 15.0)
     assert sounds.played == ["track", "stop_track", "menu_select"]
 
