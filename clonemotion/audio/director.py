@@ -156,9 +156,9 @@ class AudioDirector:
         """One display frame: start, stop and play what changed since the last one."""
         previous = self._previous
         self._previous = view
+        self._sync_click(view)
         self._interface(previous, view)
         self._attract(view)
-        self._sync_click(view)
         self._preview_music(view, now_s)
         self._dance_music(view, now_s)
 
