@@ -151,6 +151,9 @@ def main_raising(argv):
     (lambda f: (f / "play.toml").write_text("format = 1\nsong = 3\n"), ConfigError, "missing"),
     (lambda f: (f / "play.toml").write_text("format = 9\n"), ConfigError, "format 9"),
     (lambda f: (f / "play.toml").unlink(), ConfigError, "not a recorded play"),
+    (lambda f: (f / "play.toml").write_text((f / "play.toml").read_text().replace(
+        "judge_window_s = 0.2", "judge_window_s = -1.0")), ConfigError,
+     r"play\.toml: evaluation\.judge_window_s"),
     (lambda f: (f / "markers.c3d").write_bytes(b"\0" * 300), MarkerFileError, "markers.c3d"),
 ])
 def test_a_damaged_play_names_the_file_and_the_fault(recorded, tmp_path, damage, error, phrase):

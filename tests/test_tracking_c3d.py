@@ -188,3 +188,30 @@ def test_an_up_axis_that_cannot_be_detected_asks_for_it(tmp_path):
     assert read_marker_c3d(target, up="y").up == "y"
     with pytest.raises(MarkerFileError, match="neither 'y' nor 'z'"):
         read_marker_c3d(target, up="x")
+
+
+def _damaged(data: bytes, name: bytes, after: int, replacement: bytes) -> bytes:
+    """``data`` with the bytes ``after`` bytes past the record name ``name`` replaced."""
+    at = data.index(name) + len(name) + after
+    return data[:at] + replacement + data[at + len(replacement):]
+
+
+# Each of these crashed the C3D library (a segmentation fault: the whole game gone) before the
+# parameter section was checked; they were found by scripts/fuzz.py. Offsets count from the end
+# of the record's name: 2 bytes of offset, then the type and the number of dimensions.
+@pytest.mark.parametrize("name, after, replacement, words", [
+    (b"UNITS", 3, b"\xd7", "dimensions"),  # 215 dimensions
+    (b"DATA_START", 4, b"\xad\xff", "DATA_START is -83"),  # data before the file's start
+    (b"DESCRIPTIONS", 3, b"\x00", "type -1 and 0 dimensions"),  # text without dimensions
+    (b"RATE", 8, b"\xff", "description"),  # a description longer than its record
+    (b"RATE", 0, b"\x00\x80", "points back"),  # an offset to the next record below zero
+])
+def test_a_damaged_parameter_section_is_refused_not_a_crash(tmp_path, name, after, replacement,
+                                                            words):
+    positions = np.random.default_rng(0).normal(size=(10, 5, 3))
+    target = tmp_path / "take.c3d"
+    write_marker_c3d(target, frames_of(positions, np.ones((10, 5), bool)), 50.0)
+    target.write_bytes(_damaged(target.read_bytes(), name, after, replacement))
+    with pytest.raises(MarkerFileError, match=words) as raised:
+        read_c3d_points(target)
+    assert str(target) in str(raised.value)

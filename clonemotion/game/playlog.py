@@ -169,6 +169,8 @@ def read_play(path: str | Path) -> RecordedPlay:
     except (KeyError, TypeError, ValueError) as error:
         raise ConfigError(f"{play_file}: a key is missing or of the wrong kind ({error})") \
             from None
+    except ConfigError as error:  # a setting out of its range: say which file holds it
+        raise ConfigError(f"{play_file}: {error}") from None
     recording = read_marker_c3d(folder / MARKERS_FILE, up="y")
     if len(recording.t_s) != document.get("frames"):
         raise MarkerFileError(folder / MARKERS_FILE, f"it holds {len(recording.t_s)} frames, "

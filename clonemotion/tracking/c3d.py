@@ -66,12 +66,119 @@ class MarkerRecording:
                            source_t_s=float(self.t_s[k]), sequence=k)
 
 
+# C3D's parameter section (the format's "Parameter Section" chapter): a 4-byte header (byte 2
+# the number of 512-byte blocks, byte 3 the processor: 84 Intel, 85 DEC, 86 MIPS), then records
+# of name length and group id (signed bytes), the name, a signed 16-bit offset to the next record
+# counted from itself; a parameter goes on with its type (-1 char, 1 byte, 2 int16, 4 float), its
+# number of dimensions (at most 7), the dimensions, the data and a description.
+_PROCESSORS = {84: "<", 85: "<", 86: ">"}
+_TYPE_BYTES = {-1: 1, 1: 1, 2: 2, 4: 4}
+_MAX_DIMENSIONS = 7
+
+
+def _check_parameters(path: Path, data: bytes, file_bytes: int) -> None:
+    """Refuse a parameter section whose records do not fit in it, or whose counts and data
+    start are impossible, before the C3D library reads it (the library trusts the sizes it
+    finds, and a damaged one can crash it)."""
+    counts = _parameter_counts(path, data)
+    blocks = (file_bytes + 511) // 512
+    for (group, name), value in counts.items():
+        if name in ("USED", "FRAMES", "DATA_START") and value < 0:
+            raise MarkerFileError(path, f"cannot be read as C3D ({group}:{name} is {value})",
+                                  hint="export it again as a C3D file")
+    start_block = counts.get(("POINT", "DATA_START"))
+    if start_block is not None and not 2 <= start_block <= blocks + 1:
+        raise MarkerFileError(path, f"cannot be read as C3D (its data should start at block "
+                              f"{start_block}, and the file has {blocks})",
+                              hint="export it again as a C3D file")
+
+
+def _parameter_counts(path: Path, data: bytes) -> dict[tuple[str, str], int]:
+    """Walk the parameter section's records (checking that each fits) and give the scalar
+    16-bit integers among them, by (group, name)."""
+
+    def broken(problem: str) -> MarkerFileError:
+        return MarkerFileError(path, f"cannot be read as C3D (its parameter section is "
+                               f"damaged: {problem})", hint="export it again as a C3D file")
+
+    if len(data) < 512 or data[1] != 0x50:
+        raise broken("no C3D header") if len(data) >= 2 else broken("the file is empty")
+    start = (data[0] - 1) * 512
+    if data[0] < 1 or start + 4 > len(data):
+        raise broken(f"it should start at block {data[0]}, past the end of the file")
+    order = _PROCESSORS.get(data[start + 3])
+    if order is None:
+        raise broken(f"processor type {data[start + 3]}, not 84, 85 or 86")
+    end = min(len(data), start + max(1, data[start + 2]) * 512)
+    endian = "little" if order == "<" else "big"
+    groups: dict[int, str] = {}
+    found: dict[tuple[int, str], int] = {}
+    at = start + 4
+    while at + 2 <= end:
+        name_length = abs(int.from_bytes(data[at:at + 1], "little", signed=True))
+        group = int.from_bytes(data[at + 1:at + 2], "little", signed=True)
+        if name_length == 0:
+            break
+        name = data[at + 2:at + 2 + name_length].decode("latin-1").strip().upper()
+        offset_at = at + 2 + name_length
+        if offset_at + 2 > end:
+            raise broken(f"a record at byte {at} runs past the section's end")
+        offset = int.from_bytes(data[offset_at:offset_at + 2], endian, signed=True)
+        if offset < 0:
+            raise broken(f"the record at byte {at} points back to byte {offset_at + offset}")
+        # the last record's offset may point anywhere past the section (writers differ)
+        following = min(offset_at + offset, len(data)) if offset else end
+        body = offset_at + 2
+        if group > 0:  # a parameter: its type, dimensions and data must fit before the next
+            if body + 2 > following:
+                raise broken(f"the parameter at byte {at} is cut short")
+            kind = int.from_bytes(data[body:body + 1], "little", signed=True)
+            dimensions = data[body + 1]
+            # text without dimensions is not C3D (and crashes the library)
+            if kind not in _TYPE_BYTES or dimensions > _MAX_DIMENSIONS \
+                    or (kind == -1 and not dimensions):
+                raise broken(f"the parameter at byte {at} has type {kind} and {dimensions} "
+                             "dimensions")
+            sizes = data[body + 2:body + 2 + dimensions]
+            count = int(np.prod(np.frombuffer(sizes, np.uint8), dtype=np.int64)) \
+                if dimensions else 1
+            values_at = body + 2 + dimensions
+            described_at = values_at + count * _TYPE_BYTES[kind]
+            if described_at > following:
+                raise broken(f"the parameter at byte {at} holds more data than its record")
+            if kind == 2 and count == 1:
+                found[group, name] = int.from_bytes(data[values_at:values_at + 2], endian,
+                                                    signed=True)
+        else:
+            groups[-group] = name
+            described_at = body
+        # the description: its length, then its text, within the record
+        if offset and (described_at >= following
+                       or described_at + 1 + data[described_at] > following):
+            raise broken(f"the description of the record at byte {at} runs past it")
+        if not offset or following >= end:
+            break
+        at = following
+    return {(groups.get(group, "?"), name): value for (group, name), value in found.items()}
+
+
 def _load(path: Path):
     import ezc3d
 
     if not path.is_file():
         raise MarkerFileError(path, "no such file" if not path.exists() else "is not a file",
                               hint="check the path")
+    try:
+        with path.open("rb") as file:
+            head = file.read(512)
+            start = (head[0] - 1) * 512 if head else 0
+            file.seek(0)
+            # the header and parameter section (at most 255 blocks) are all the check reads
+            _check_parameters(path, file.read(max(512, start + 255 * 512)),
+                              path.stat().st_size)
+    except OSError as error:
+        raise MarkerFileError(path, f"cannot be read ({error.strerror or error})",
+                              hint="check the file's permissions") from None
     try:
         return ezc3d.c3d(str(path))
     except (RuntimeError, OSError, ValueError, IndexError) as error:
