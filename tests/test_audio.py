@@ -127,6 +127,21 @@ def test_the_music_plays_from_its_start_and_its_position_is_the_mixer_s(mixer):
 
 
 @needs_music
+def test_a_song_after_a_fade_out_starts_at_once(mixer):
+    import time
+
+    import pygame
+
+    player = MusicPlayer(mixer)
+    player.play(MUSIC, 15.0, now_s=0.0)
+    player.fade_out(2000)
+    began = time.perf_counter()
+    player.play(SONGS / "neon-shuffle" / "music.ogg", 20.0, now_s=0.1)
+    assert time.perf_counter() - began < 0.2  # SDL_mixer would wait for the fade's 2 s
+    assert pygame.mixer.music.get_busy() and player.playing
+
+
+@needs_music
 def test_a_mixer_that_fails_mid_song_continues_on_the_system_clock_without_a_jump(mixer):
     import pygame
 
@@ -386,9 +401,9 @@ def test_the_wheel_previews_the_song_at_rest_and_moves_and_chooses_with_sounds()
         audio.update(view, view.now_s)
     assert sounds.played == ["menu_move", "menu_move", "menu_select"]
     assert player.calls == [("play", "neon-shuffle", 20.0, 1.0, None, 600, 0.4),
-                            ("fade_out", 400),
+                            ("fade_out", 250),
                             ("play", "first-steps", 20.0, 1.0, None, 600, 1.3),
-                            ("fade_out", 400)]
+                            ("fade_out", 250)]
 
 
 def test_a_preview_loops_after_its_length_with_a_rest():
@@ -418,7 +433,7 @@ def test_a_play_s_music_starts_when_its_countdown_ends_and_stops_with_the_dance(
 
 
 def test_the_music_starts_the_latency_offset_before_the_dance_heard():
-    audio, player, _ = director(settings(plays__offset_ms=40))
+    audio, player, _ = director(lambda: settings(plays__offset_ms=40))  # the cabinet's, live
     audio.update(frame("play", 10.0, dance(-2.0)), 10.0)
     audio.update(frame("play", 11.95, dance(-0.05)), 11.95)
     assert player.calls == []

@@ -55,7 +55,7 @@ if TYPE_CHECKING:  # the views are only read: no need to import the display's co
     from clonemotion.render.view import FrameView
 
 PREVIEW_FADE_IN_MS = 600
-PREVIEW_FADE_OUT_MS = 400
+PREVIEW_FADE_OUT_MS = 250  # mostly done when the next preview starts (0.25 s at rest)
 PREVIEW_REST_S = 1.0  # silence between the end of a preview and its next round
 DANCE_FADE_OUT_MS = 250  # the music's end when a dance is left (no click)
 SECTION_MARGIN_S = 0.5  # practice: music stretched past the stretch's tail, in music seconds
@@ -132,7 +132,10 @@ class AudioDirector:
     """Drives the music and the sounds from the frames shown (see the module docstring).
 
     ``songs``: the songs folder, a mapping of song id to music file, or a function giving it.
-    ``player`` and ``sounds`` default to the real ones on ``mixer``; tests give recorders."""
+    ``config``: the settings, or a function giving the settings in effect (the operator menu
+    replaces the cabinet's when it saves one: ``lambda: machine.cabinet.config``); the
+    director reads ``plays.offset_ms`` from it at each song. ``player`` and ``sounds`` default
+    to the real ones on ``mixer``; tests give recorders."""
 
     def __init__(self, mixer: Mixer, songs: SongMusic, config=None, *,
                  player: MusicPlayer | None = None, sounds: SoundBank | None = None) -> None:
@@ -203,7 +206,8 @@ class AudioDirector:
     def doctor_lines(self) -> list[str]:
         """What ``clonemotion doctor`` and the operator's device page say about the sound in
         this running game (the mixer, a failure, songs whose music does not play)."""
-        lines = doctor_lines(self.config, self.mixer) if self.config is not None else \
+        config = self._settings()
+        lines = doctor_lines(config, self.mixer) if config is not None else \
             _mixer_lines(self.mixer)
         if self.mixer.available and self.player.failed:
             lines.append(f"audio: last song: {self.player.failed}")
@@ -212,6 +216,9 @@ class AudioDirector:
 
     def close(self) -> None:
         self.player.close()
+
+    def _settings(self):
+        return self.config() if callable(self.config) else self.config
 
     # -- the parts ----------------------------------------------------------------------------
 
@@ -320,8 +327,9 @@ class AudioDirector:
         # A play's music time is what the player hears, the latency (plays.offset_ms) behind
         # what the mixer plays: the music starts that much before the dance's start. (The
         # attract demo's time is the host's own.)
-        latency_s = 0.0 if self.config is None or key[0] == "attract" else \
-            float(self.config["plays.offset_ms"]) / 1000.0
+        config = self._settings()
+        latency_s = 0.0 if config is None or key[0] == "attract" else \
+            float(config["plays.offset_ms"]) / 1000.0
         countdown_s = max(0.0, (dance.start_s - dance.music_t_s) / dance.speed - latency_s)
         from_s = dance.start_s
         if countdown_s == 0.0 and dance.speed == 1.0:  # joined after it began (the demo)

@@ -244,8 +244,8 @@ class MusicPlayer:
 
     def stop(self) -> None:
         """Stop the music now; the position stays where it was."""
-        self._stop_stream()
         if self._state != _IDLE:
+            self._stop_stream()
             self._state = _STOPPED
 
     def fade_out(self, ms: int) -> None:
@@ -270,7 +270,9 @@ class MusicPlayer:
     # -- inside ------------------------------------------------------------------------------
 
     def _stop_stream(self) -> None:
-        if self._state == _MIXER:
+        """Halt the stream, fading or not: SDL_mixer's load of the next music would otherwise
+        wait for a fade-out to end (Mix_FreeMusic), freezing the frames meanwhile."""
+        if self._state in (_MIXER, _STOPPED) and self.mixer.available:
             import pygame
 
             try:
