@@ -236,6 +236,11 @@ class Overlay:
         for name, vertices in batches:
             self._layers[name].draw(vertices, self.width, self.height)
 
+    def gl_objects(self) -> tuple:
+        """Every GL object the overlay holds (programs, buffers, vertex arrays)."""
+        return tuple(thing for layer in self._layers.values()
+                     for thing in (layer.program, layer.vbo, layer.vao))
+
     def release(self) -> None:
         self._plain, self._soft, self._texts = [], [], []
         for layer in self._layers.values():
