@@ -316,3 +316,22 @@ def test_the_renderer_draws_the_overlays_over_the_scene_and_releases_them(ctx, v
         renderer.release()
         release_framebuffer(fbo)
     assert painter.released
+
+
+def test_frames_reuse_the_scenes_buffers_and_release_frees_every_gl_object(ctx, views):
+    width, height = REFERENCE_SIZE
+    renderer = Renderer(ctx, width, height)
+    fbo = framebuffer(ctx, width, height)
+    scene = renderer.scene
+    renderer.draw(views["flash"], fbo)
+    flash_buffer = scene.flashes.buffer
+    for name in ("arriving", "sliding", "flash"):
+        renderer.draw(views[name], fbo)
+    assert scene.flashes.buffer is flash_buffer  # written again, not made again
+    owned = [*scene.figures.buffers, *scene.figures.vertex_arrays, *scene.figures.programs,
+             scene.figures.shadow, scene.flashes.buffer, scene.flashes.indices,
+             scene.flashes.vertex_array, scene.flashes.program, scene.stage,
+             scene.stage_buffer, scene.stage_program]
+    renderer.release()
+    release_framebuffer(fbo)
+    assert all(isinstance(thing.mglo, moderngl.InvalidObject) for thing in owned)

@@ -68,9 +68,9 @@ VISOR = (0.08, 0.10, 0.18)
 
 CHARACTER_TINT = (1.0, 1.0, 1.0, 1.0)
 AVATAR_TINT = (0.35, 1.0, 0.62, 0.3)
-GHOST_TINT = (0.78, 0.84, 1.0)
+GHOST_TINT = (0.62, 0.68, 0.9)
 NEXT_GHOST_TINT = (1.0, 0.9, 0.35)
-GHOST_ALPHA = 0.8  # of the view's alpha: the character shows through the arriving ghost
+NEXT_GHOST_ALPHA = 0.75  # of the view's alpha: the character shows through the arriving ghost
 SILHOUETTE_TINT = (0.55, 0.82, 1.0, 0.38)
 MARKER_COLOUR = (0.35, 1.0, 0.55)
 MARKER_RADIUS_M = 0.06
@@ -82,10 +82,8 @@ SHADOW_POINTS = (("pelvis", "chest", 0.22), ("left_foot", "left_foot_end", 0.13)
                  ("right_knee", "right_knee", 0.1), ("left_hand", "left_hand", 0.08),
                  ("right_hand", "right_hand", 0.08), ("head", "head_end", 0.12),
                  ("left_elbow", "left_elbow", 0.08), ("right_elbow", "right_elbow", 0.08))
-STAGE_RADII_M = (2.9, 1.35)  # an ellipse: wide enough for the ghosts' lane
-STAGE_RINGS = ((0.0, (0.30, 0.30, 0.40)), (0.55, (0.24, 0.24, 0.34)),
-               (0.97, (0.16, 0.16, 0.25)), (0.985, (0.45, 0.55, 0.85)),
-               (1.0, (0.45, 0.55, 0.85)))
+STAGE_RADII_M = (2.4, 1.1)  # an ellipse: wide enough for the ghosts' lane
+STAGE_CENTRE, STAGE_EDGE, STAGE_RIM = (0.31, 0.31, 0.42), (0.15, 0.15, 0.24), (0.45, 0.55, 0.85)
 
 
 def _side(name: str) -> str:
@@ -243,22 +241,6 @@ def _format(dtype: np.dtype) -> str:
     return " ".join(parts)
 
 
-def _stage_mesh(segments: int = 72) -> np.ndarray:
-    """The stage ellipse as triangles of (x, y, z, r, g, b, a) rows, in rings of colour."""
-    angle = np.linspace(0.0, 2.0 * np.pi, segments + 1)
-    rows = []
-    for (r0, c0), (r1, c1) in zip(STAGE_RINGS[:-1], STAGE_RINGS[1:]):
-        for k in range(segments):
-            corners = [(r0, angle[k], c0), (r1, angle[k], c1), (r1, angle[k + 1], c1),
-                       (r0, angle[k], c0), (r1, angle[k + 1], c1), (r0, angle[k + 1], c0)]
-            if r0 == 0.0:
-                corners = corners[:3]
-            for radius, a, colour in corners:
-                rows.append((radius * STAGE_RADII_M[0] * np.cos(a), 0.0,
-                             radius * STAGE_RADII_M[1] * np.sin(a), *colour, 1.0))
-    return np.array(rows, dtype=np.float32)
-
-
 def figure_slots(joints_m: np.ndarray) -> np.ndarray:
     """The uniform slots of a figure ``(22, 3)``: its joints, its face and its head's middle.
     The face is in front of the head: across the shoulders and up, turned to the side the
@@ -325,8 +307,16 @@ class _Figures:
         self.markers = self._mesh(self.sphere, "position", _sphere_mesh(), marker_rows)
         self.sphere_indices = 3 * len(_sphere_mesh()[1])
         self.bones = self._mesh(self.bone, "position", _cylinder_mesh(), bone_rows)
+        # Ghosts away from the character in less detail (half the triangles; llvmpipe's cost
+        # is mostly per triangle at these sizes), without the small end spheres the bones
+        # reach anyway. Figures over the character keep its detail, so their shells, a little
+        # wider, stay outside its surface everywhere.
+        coarse = joint_rows[joint_rows["radius"] >= 0.045]
+        self.coarse_spheres = self._mesh(self.sphere, "position", _sphere_mesh(6, 4), coarse)
+        self.coarse_bones = self._mesh(self.bone, "position", _cylinder_mesh(6), bone_rows)
         self.shadows = self._mesh(self.shadow, "corner", QUAD, shadow_rows)
-        self.vertex_arrays = (self.spheres, self.markers, self.bones, self.shadows)
+        self.vertex_arrays = (self.spheres, self.markers, self.bones, self.coarse_spheres,
+                              self.coarse_bones, self.shadows)
         self._alpha = np.ones(SLOTS, dtype=np.float32)
 
     def _mesh(self, program: moderngl.Program, name: str,
@@ -369,10 +359,10 @@ class _Figures:
             program["u_radius_scale"].value = radius_scale
             program["u_emissive"].value = emissive
 
-    def draw(self) -> None:
+    def draw(self, coarse: bool = False) -> None:
         self.ctx.enable(moderngl.CULL_FACE)  # the far sides are never seen
-        self.spheres.render(moderngl.TRIANGLES)
-        self.bones.render(moderngl.TRIANGLES)
+        (self.coarse_spheres if coarse else self.spheres).render(moderngl.TRIANGLES)
+        (self.coarse_bones if coarse else self.bones).render(moderngl.TRIANGLES)
         self.ctx.disable(moderngl.CULL_FACE)
 
     def draw_shadow(self, strength: float) -> None:
@@ -446,11 +436,14 @@ class Scene:
         self.ctx = ctx
         self.figures = _Figures(ctx)
         self.flashes = _Flashes(ctx)
-        self.stage_program = load_program(ctx, "scene_floor.vert", "scene_colour.frag")
-        stage = _stage_mesh()
-        self.stage_buffer = ctx.buffer(stage.tobytes())
-        self.stage = ctx.vertex_array(self.stage_program, [(self.stage_buffer, "3f 4f",
-                                                            "in_position", "in_colour")])
+        self.stage_program = load_program(ctx, "scene_floor.vert", "scene_floor.frag")
+        self.stage_program["u_radii"].value = STAGE_RADII_M
+        self.stage_program["u_centre_colour"].value = STAGE_CENTRE
+        self.stage_program["u_edge_colour"].value = STAGE_EDGE
+        self.stage_program["u_rim_colour"].value = STAGE_RIM
+        self.stage_buffer = ctx.buffer(QUAD[0].tobytes())
+        self.stage = ctx.vertex_array(self.stage_program, [(self.stage_buffer, "2f",
+                                                            "in_corner")])
         self._camera: tuple[int, int, np.ndarray, bytes] | None = None
 
     def _view_projection(self, width: int, height: int) -> tuple[np.ndarray, bytes]:
@@ -469,13 +462,14 @@ class Scene:
         camera_view, view_projection = self._view_projection(width, height)
         figures.frame(view_projection, EYE_M)
         self.stage_program["u_view_projection"].write(view_projection)
+        # The stage first, below everything: no depth needed (llvmpipe's cheapest pixels).
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE | moderngl.DEPTH_TEST)
+        self.stage.render(moderngl.TRIANGLE_STRIP)
         ctx.enable(moderngl.DEPTH_TEST)
-        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.depth_func = "<="
         target.depth_mask = True
-        self.stage.render(moderngl.TRIANGLES)
 
-        # (slots, per-joint alpha, tint rgba, tint mix, radius scale, emissive, shadow)
+        # (slots, per-joint alpha, tint rgba, tint mix, radius scale, emissive, coarse)
         translucent = []
         shadows = []
         if view.dance is not None:
@@ -488,16 +482,17 @@ class Scene:
             for ghost in dance.ghosts:
                 slots = figure_slots(ghost.joints_m)
                 tint = NEXT_GHOST_TINT if ghost.is_next else GHOST_TINT
-                translucent.append((slots, None, (*tint, GHOST_ALPHA * ghost.alpha), 0.85, 1.1,
-                                    0.7 if ghost.is_next else 0.2))
+                alpha = (NEXT_GHOST_ALPHA if ghost.is_next else 1.0) * ghost.alpha
+                translucent.append((slots, None, (*tint, alpha), 0.85, 1.1,
+                                    0.9 if ghost.is_next else 0.3, ghost.offset_m > 0.3))
                 shadows.append((slots, None, SHADOW_STRENGTH * ghost.alpha))
             if dance.avatar_m is not None:
                 translucent.append((figure_slots(dance.avatar_m), dance.avatar_confidence,
-                                    AVATAR_TINT, 0.9, 1.22, 0.15))
+                                    AVATAR_TINT, 0.9, 1.2, 0.15, False))
         if view.calibration is not None:
             calibration: CalibrationView = view.calibration
             silhouette = figure_slots(calibration.silhouette_m)
-            translucent.append((silhouette, None, SILHOUETTE_TINT, 1.0, 1.0, 0.1))
+            translucent.append((silhouette, None, SILHOUETTE_TINT, 1.0, 1.0, 0.1, False))
             shadows.append((silhouette, None, SHADOW_STRENGTH * 0.6))
             if calibration.markers_m is not None:
                 self._draw_markers(np.asarray(calibration.markers_m))
@@ -512,10 +507,10 @@ class Scene:
         # Translucent figures, farthest first, each limb's near side only (back faces culled);
         # overlapping limbs of one figure blend over each other, as glass would.
         translucent.sort(key=lambda item: -float(np.linalg.norm(item[0][_J["pelvis"]] - EYE_M)))
-        for slots, alpha, tint, tint_mix, scale, emissive in translucent:
+        for slots, alpha, tint, tint_mix, scale, emissive, coarse in translucent:
             figures.load(slots, alpha, figures.programs)
             figures.style(tint, tint_mix, scale, emissive)
-            figures.draw()
+            figures.draw(coarse)
 
         if view.dance is not None and view.dance.flashes:
             ctx.disable(moderngl.DEPTH_TEST)
