@@ -341,6 +341,13 @@ class RecordingPlayer:
     def device_lost(self, message, now_s):
         self.calls.append(("device_lost", now_s))
 
+    @property
+    def playing(self):
+        return self.started_s is not None
+
+    def use(self, mixer):
+        self.calls.append(("use", mixer.available))
+
     def close(self):
         pass
 
@@ -361,6 +368,9 @@ class RecordingSounds:
 
     def stop_track(self):
         self.played.append("stop_track")
+
+    def use(self, mixer):
+        self.played.append("use")
 
 
 FIGURE = np.zeros((22, 3), np.float32)
@@ -586,6 +596,43 @@ def test_the_director_reports_what_the_operator_needs():
     assert quiet.status() == ("no sound: running on the system clock",)
     assert quiet.doctor_lines()[-1] == ("audio: no sound device: gone; the game runs on the "
                                         "system clock")
+
+
+def test_without_sound_the_attract_loop_tries_the_mixer_again_between_songs():
+    tries = []
+
+    def reopen(config):
+        tries.append(len(tries))
+        return _working() if len(tries) == 2 else silent_mixer(config, "no sound device: x")
+
+    player, sounds = RecordingPlayer(), RecordingSounds()
+    audio = AudioDirector(silent_mixer(defaults(), "no sound device: x"), SONGS, defaults(),
+                          player=player, sounds=sounds, reopen=reopen)
+    timeline = [frame("attract", 0.0, screen="logo", sound=True, round=0),
+                frame("attract", 29.0, screen="how_to_play", sound=True, round=0),
+                frame("play", 30.0, dance(-1.0)),
+                frame("attract", 31.0, screen="logo", sound=True, round=0),
+                frame("attract", 61.0, dance(1.0), screen="demo", sound=True, round=0),
+                frame("attract", 62.0, screen="high_scores", sound=True, round=0)]
+    for view in timeline:
+        audio.update(view, view.now_s)
+    assert tries == [0, 1]  # at 31 s (still silent) and at 62 s: never in a song or the demo
+    assert audio.mixer.available and audio.status() == ()
+    assert ("use", True) in player.calls and "use" in sounds.played
+
+
+def test_a_mixer_opened_again_plays_the_sounds(monkeypatch):
+    import pygame
+
+    monkeypatch.setenv("SDL_AUDIODRIVER", "dummy")
+    audio = AudioDirector(silent_mixer(defaults(), "no sound device: x"), SONGS, defaults())
+    try:
+        for now in (0.0, 30.0):
+            audio.update(frame("attract", now, screen="logo", sound=True, round=0), now)
+        assert audio.mixer.available and audio.sounds.play("coin")
+        assert pygame.mixer.Channel(INTERFACE_CHANNEL).get_busy()
+    finally:
+        audio.mixer.close()
 
 
 def test_a_song_without_music_is_danced_on_the_system_clock_and_reported():

@@ -59,6 +59,7 @@ PREVIEW_FADE_OUT_MS = 250  # mostly done when the next preview starts (0.25 s at
 PREVIEW_REST_S = 1.0  # silence between the end of a preview and its next round
 DANCE_FADE_OUT_MS = 250  # the music's end when a dance is left (no click)
 SECTION_MARGIN_S = 0.5  # practice: music stretched past the stretch's tail, in music seconds
+REOPEN_EVERY_S = 30.0  # without sound: how often the attract loop tries the mixer again
 SAME_FLASH_S = 1e-3  # two flashes made this close in music time belong to one key posture
 _CREDITS = re.compile(r"CREDITS? (\d+)(?:\s+(\d+)/\d+)?")
 _GAME_STARTS = {("attract", "calibration"), ("game_over", "select")}
@@ -138,8 +139,11 @@ class AudioDirector:
     to the real ones on ``mixer``; tests give recorders."""
 
     def __init__(self, mixer: Mixer, songs: SongMusic, config=None, *,
-                 player: MusicPlayer | None = None, sounds: SoundBank | None = None) -> None:
+                 player: MusicPlayer | None = None, sounds: SoundBank | None = None,
+                 reopen: Callable[[Any], Mixer] | None = open_mixer) -> None:
         self.mixer = mixer
+        self._reopen = reopen
+        self._next_reopen_s: float | None = None
         self.config = config
         self.player = player if player is not None else MusicPlayer(mixer)
         self.sounds = sounds if sounds is not None else SoundBank(mixer)
@@ -164,6 +168,7 @@ class AudioDirector:
         self._attract(view)
         self._preview_music(view, now_s)
         self._dance_music(view, now_s)
+        self._try_reopen(view, now_s)
 
     def clock_position_s(self, now_s: float) -> float | None:
         """The audio position for MusicClock while a dance's music plays: seconds of output
@@ -247,6 +252,26 @@ class AudioDirector:
                 round_ != self._jingle_round:
             self._jingle_round = round_
             self.sounds.play("attract_jingle")
+
+    def _try_reopen(self, view: FrameView, now_s: float) -> None:
+        """Without sound, try to open the mixer again every :data:`REOPEN_EVERY_S` on the
+        attract loop's still screens (a device plugged in again, a mixer someone closed): never
+        during a song, and never where the time it takes would show."""
+        if self.mixer.available or self._reopen is None:
+            return
+        if self._next_reopen_s is None:
+            self._next_reopen_s = now_s + REOPEN_EVERY_S
+        config = self._settings()
+        if now_s < self._next_reopen_s or config is None or view.state != "attract" \
+                or view.dance is not None or self.player.playing:
+            return
+        self._next_reopen_s = now_s + REOPEN_EVERY_S
+        mixer = self._reopen(config)
+        if mixer.available:
+            self.mixer = mixer
+            self.player.use(mixer)
+            self.sounds.use(mixer)
+            self._next_reopen_s = None
 
     def _sync_click(self, view: FrameView) -> None:
         click = view.screen.get("click") if view.state == "operator" and \

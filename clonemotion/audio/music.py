@@ -149,6 +149,10 @@ class MusicPlayer:
         """Whether the position is the system-clock continuation (no sound, or it failed)."""
         return self._state == _CLOCK
 
+    def use(self, mixer: Mixer) -> None:
+        """Play through another mixer from the next :meth:`play` (one opened again)."""
+        self.mixer = mixer
+
     def prepare(self, path: str | Path, from_s: float = 0.0, speed: float = 1.0,
                 until_s: float | None = None) -> None:
         """Start decoding and stretching a section in the background, for a :meth:`play`

@@ -178,6 +178,13 @@ class SoundBank:
     def __init__(self, mixer: Mixer) -> None:
         self.mixer = mixer
         self._sounds: dict[str, object] = {}
+        self._track = None  # the made-up track playing (the sync click)
+
+    def use(self, mixer: Mixer) -> None:
+        """Play through another mixer (one opened again): its sounds are made anew."""
+        self.mixer = mixer
+        self._sounds = {}
+        self._track = None
 
     def prepare(self) -> None:
         """Make every sound now (at start-up) rather than at its first use."""
@@ -210,7 +217,7 @@ class SoundBank:
 
     def stop_track(self) -> None:
         """Stop the track :meth:`play_track` plays, if any."""
-        track, self._track = getattr(self, "_track", None), None
+        track, self._track = self._track, None
         if track is not None and self.mixer.available:
             import pygame
             try:
