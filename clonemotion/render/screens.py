@@ -341,11 +341,11 @@ class Hud:
         cx, cy = m + self.px(92), self.height - m - self.px(86)
         self.panel(m - self.px(12), cy - self.px(84), self.px(208), self.px(170))
         self.lights(dance.markers_seen, cx, cy)
-        # Combo (right, from 2 keys in a row).
+        # Combo (bottom right, clear of the ghosts coming in; from 2 keys in a row).
         if dance.combo >= 2:
-            self.put(str(dance.combo), w - m, self.height * 0.40, 60, GOLD, bold=True,
+            self.put(str(dance.combo), w - m, self.height * 0.84, 60, GOLD, bold=True,
                      align="right", anchor="bottom")
-            self.put("COMBO", w - m, self.height * 0.40, 22, GOLD, bold=True, align="right")
+            self.put("COMBO", w - m, self.height * 0.84, 22, GOLD, bold=True, align="right")
         self._flashes(dance.flashes)
         if dance.countdown_s > 0:
             seconds = dance.countdown_s / max(dance.speed, 1e-6)  # wall seconds
@@ -532,9 +532,9 @@ class Hud:
         self.put("arms out to the sides, feet under your hips, and hold still", w / 2,
                  y + self.px(8), 24, DIM, align="centre", max_width=w - self.px(80))
         advice = _text(screen.get("advice"))
-        if advice:
-            self.panel(w * 0.18, h * 0.74, w * 0.64, self.px(76))
-            self.paragraph(advice, w / 2, h * 0.74 + self.px(10), 24, w * 0.6, AMBER,
+        if advice:  # below the silhouette's feet
+            self.panel(w * 0.2, h * 0.79, w * 0.6, self.px(66))
+            self.paragraph(advice, w / 2, h * 0.79 + self.px(6), 22, w * 0.56, AMBER,
                            align="centre", max_lines=2)
         seen = view.calibration.markers_seen if view.calibration is not None else \
             (False,) * len(MARKERS)
