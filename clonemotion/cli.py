@@ -236,6 +236,15 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--json", type=Path, help="also write the result to this JSON file")
     replay.add_argument("--folder", type=Path, help="the songs folder (default: the "
                         "songs.folder setting)")
+    film = replay.add_mutually_exclusive_group()
+    film.add_argument("--frames", type=Path, help="also film the play: the pictures the "
+                      "cabinet shows, as numbered PNG files in this folder")
+    film.add_argument("--video", type=Path, help="also film the play into this video file "
+                      "(.mp4 or .avi)")
+    replay.add_argument("--fps", type=float, default=30.0, help="pictures a second of the film "
+                        "(default 30)")
+    replay.add_argument("--size", help="the film's picture size, WIDTHxHEIGHT (default: "
+                        "display.width x display.height)")
     replay.set_defaults(handler=_replay)
 
     play = commands.add_parser("play", help="run the cabinet: attract loop, coins, songs, "
@@ -746,7 +755,7 @@ def _replay_markers(args: argparse.Namespace, started: float) -> int:
     from clonemotion.errors import MarkerFileError
     from clonemotion.evaluate import EvaluationSettings
     from clonemotion.game import PlaySetup, Session, prepare_chart
-    from clonemotion.game.playlog import frames_of, replay_frames
+    from clonemotion.game.playlog import frames_of
     from clonemotion.kinematics import Body
     from clonemotion.songs import load_song
     from clonemotion.tracking.c3d import read_marker_c3d
@@ -777,8 +786,9 @@ def _replay_markers(args: argparse.Namespace, started: float) -> int:
             args.markers, f"it covers {t_s[0]:.1f}-{t_s[-1]:.1f} s of music time but {song.id} "
             f"dances {song_start:.1f}-{song_end:.1f} s", hint="record the whole song, or say "
             "with --start-s when in the song the recording starts")
-    session = replay_frames(Session(chart, settings=setup.settings),
-                            frames_of(t_s, recording.positions_m, recording.visible))
+    session = _replay_through(args, song, calibration,
+                              Session(chart, settings=setup.settings),
+                              frames_of(t_s, recording.positions_m, recording.visible))
     _show_result(args, song, session, recording.frame_count,
                  float(recording.t_s[-1] - recording.t_s[0]), started)
     return 0
@@ -787,7 +797,7 @@ def _replay_markers(args: argparse.Namespace, started: float) -> int:
 def _replay_play(args: argparse.Namespace, started: float) -> int:
     from clonemotion.errors import SongError
     from clonemotion.game import Session, prepare_chart
-    from clonemotion.game.playlog import read_play, replay_frames, song_fingerprint
+    from clonemotion.game.playlog import read_play, song_fingerprint
     from clonemotion.songs import load_song
 
     play = read_play(args.play)
@@ -799,7 +809,7 @@ def _replay_play(args: argparse.Namespace, started: float) -> int:
     session = Session(prepare_chart(song, play.setup.calibration),
                       settings=play.setup.settings, start_s=play.setup.start_s,
                       end_s=play.setup.end_s)
-    replay_frames(session, play.frames)
+    _replay_through(args, song, play.setup.calibration, session, play.frames)
     times = [frame.t_s for frame in play.frames]
     result = _show_result(args, song, session, len(times), times[-1] - times[0], started)
     summary = result.summary()
@@ -810,6 +820,57 @@ def _replay_play(args: argparse.Namespace, started: float) -> int:
         return 1
     print("the same result as the play showed")
     return 0
+
+
+def _replay_through(args: argparse.Namespace, song, calibration, session, frames):
+    """Feed the recording to the session: as fast as the CPU allows, or filming every picture
+    the cabinet shows (--frames, --video)."""
+    from clonemotion.game.playlog import replay_frames
+
+    if args.frames is None and args.video is None:
+        return replay_frames(session, frames)
+    import math
+
+    from clonemotion.game.cabinet import song_length_s
+    from clonemotion.game.session import prepare_play
+    from clonemotion.game.states import Dance
+    from clonemotion.render.display import offscreen
+    from clonemotion.render.film import film_play
+    from clonemotion.render.offscreen import PngFrames, VideoFile
+    from clonemotion.render.view import FrameViewer
+
+    if not (args.fps > 0 and args.fps <= 240):
+        raise ConfigError(f"--fps {args.fps:g}: give 1 to 240 pictures a second")
+    width, height = _film_size(args)
+    motion, _ = prepare_play(song, calibration)
+    start_s = session.start_s if math.isfinite(session.start_s) else 0.0
+    end_s = session.end_s if math.isfinite(session.end_s) else song_length_s(song)
+    dance = Dance(song, motion, session, start_s, 1.0, calibration, start_s, end_s)
+    writer = PngFrames(args.frames) if args.frames is not None else \
+        VideoFile(args.video, args.fps, (width, height))
+    renderer = offscreen(width, height)
+    try:
+        with writer:
+            filmed = film_play(dance, list(frames), renderer.render, writer.write,
+                               fps=args.fps, viewer=FrameViewer(args.settings["display.facing"]))
+    finally:
+        renderer.close()
+    where = args.frames if args.frames is not None else args.video
+    print(f"filmed {filmed.play_pictures + filmed.results_pictures} pictures of {width}x{height} "
+          f"at {args.fps:g} a second into {where}")
+    return session
+
+
+def _film_size(args: argparse.Namespace) -> tuple[int, int]:
+    if args.size is None:
+        return args.settings["display.width"], args.settings["display.height"]
+    try:
+        width, height = (int(part) for part in args.size.lower().split("x"))
+    except ValueError:
+        raise ConfigError(f"--size {args.size!r}: give WIDTHxHEIGHT, such as 1280x720") from None
+    if not (64 <= width <= 7680 and 64 <= height <= 4320):
+        raise ConfigError(f"--size {args.size}: from 64x64 to 7680x4320")
+    return width, height
 
 
 def _show_result(args: argparse.Namespace, song, session, frames: int, duration_s: float,
@@ -846,8 +907,7 @@ def _play(args: argparse.Namespace) -> int:
     from clonemotion.game.host import open_cabinet
 
     if not args.headless:
-        raise ConfigError("the cabinet's window (graphics and sound) is not part of this "
-                          "version yet: run `clonemotion play --headless --script FILE`")
+        return _play_window(args)
     if args.script is None:
         raise ConfigError("play --headless needs --script FILE: the buttons to press and the "
                           "dancers (examples/evening.toml is one)")
@@ -876,6 +936,67 @@ def _play(args: argparse.Namespace) -> int:
     finally:
         purse.credits.close()
     return 1 if run.undone else 0
+
+
+def _play_window(args: argparse.Namespace) -> int:
+    """The cabinet in its window, in real time. With --script, the script's presses, dancers
+    (no tracker) and screenshots; with tracker.source = "synthetic", a dancer plays each game
+    (the demo without a tracker)."""
+    import time
+    from contextlib import ExitStack
+    from datetime import datetime
+
+    from clonemotion.audio import AudioDirector, open_mixer
+    from clonemotion.body.calibrate import calibration_pose
+    from clonemotion.game.headless import Dancer, Script, ScriptedCabinet, load_script
+    from clonemotion.game.host import open_cabinet
+    from clonemotion.game.input import InputMapper, open_joysticks
+    from clonemotion.kinematics import Body
+    from clonemotion.render.display import window_renderer
+    from clonemotion.render.view import FrameViewer
+    from clonemotion.render.window import Window
+    from clonemotion.tracking.registry import open_source
+    from clonemotion.window_host import TrackerLink, WindowHost
+
+    script = load_script(args.script) if args.script is not None else None
+    settings = args.settings if script is None else \
+        with_overrides(args.settings, script.settings, f"{args.script} [settings]")
+    started = time.perf_counter()
+    tracker = scripted = None
+    if script is not None:
+        scripted = ScriptedCabinet(script)
+    elif settings["tracker.source"] == "synthetic":
+        scripted = ScriptedCabinet(Script((), (Dancer(),)), report=lambda line: None)
+    else:
+        _, seed_pose = calibration_pose(Body.from_stature(1.70))
+        tracker = TrackerLink(lambda config: open_source(
+            config, clock=lambda: time.perf_counter() - started, seed_pose_m=seed_pose))
+    machine = open_cabinet(settings, datetime.now().astimezone(),
+                           seed=script.seed if script is not None else time.time_ns() % 2**31)
+    with ExitStack() as stack:
+        stack.callback(machine.cabinet.credits.credits.close)
+        window = Window.from_config(settings)
+        stack.callback(window.close)
+        renderer = window_renderer(window)
+        stack.callback(renderer.release)
+        mixer = open_mixer(settings)
+        stack.callback(mixer.close)
+        audio = AudioDirector(mixer, machine.cabinet.songs_folder,
+                              lambda: machine.cabinet.config)
+        stack.callback(audio.close)
+        if tracker is not None:
+            stack.callback(tracker.shutdown)
+        open_joysticks()
+        host = WindowHost(machine, window, renderer, FrameViewer(settings["display.facing"]),
+                          audio, InputMapper.from_config(settings), tracker=tracker,
+                          scripted=scripted, clock=time.perf_counter, started_s=started)
+        host.run(script.end_s if script is not None else None,
+                 stop_when_done=script is not None)
+    frame_ms = sorted(host.frames.seconds)
+    if frame_ms:
+        print(f"frames: median {1000 * frame_ms[len(frame_ms) // 2]:.1f} ms over the last "
+              f"{len(frame_ms)}")
+    return 1 if script is not None and scripted.finish(machine).undone else 0
 
 
 def _plays_list(args: argparse.Namespace) -> int:
@@ -971,6 +1092,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if hasattr(stream, "reconfigure"):
             stream.reconfigure(errors="replace")
     warnings.simplefilter("ignore", SongWarning)  # the song commands print warnings themselves
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # pygame's greeting is not ours
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

@@ -20,6 +20,7 @@ line until it does; the game goes on meanwhile.
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -27,7 +28,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from clonemotion.errors import CloneMotionError
+from clonemotion.atomicfile import write_atomic
+from clonemotion.errors import CloneMotionError, DisplayError
 from clonemotion.game.clock import GameTime, MusicClock
 from clonemotion.game.machine import Machine
 from clonemotion.tracking.frame import MarkerFrame
@@ -127,16 +129,18 @@ class FrameTimes:
 class WindowHost:
     """Steps a cabinet in real time in a window (see the module docstring).
 
-    ``renderer.draw(view)`` draws a picture, ``window.flip()`` shows it; ``audio`` has
-    ``update(view, host_s)``, ``music_position_s(host_s)`` (seconds into the music playing, or
-    None) and ``status()``; ``inputs.actions(events, now_s)`` turns pygame events into
+    ``renderer.draw(view)`` draws a picture, ``window.flip()`` shows it; ``audio`` (an
+    :class:`~clonemotion.audio.AudioDirector`) has ``update(view, host_s)``,
+    ``music_position_s(host_s)`` (seconds into the music playing, or None), ``status()`` and
+    ``device_lost(host_s)``; ``inputs.actions(events, now_s)`` turns pygame events into
     actions; ``tracker`` is a :class:`TrackerLink` or None (a script's dancers play instead).
     """
 
     def __init__(self, machine: Machine, window: Any, renderer: Any, viewer: Any, audio: Any,
                  inputs: Any, *, tracker: TrackerLink | None = None, scripted: Any = None,
                  events: Callable[[], list] | None = None,
-                 clock: Callable[[], float] = time.perf_counter) -> None:
+                 clock: Callable[[], float] = time.perf_counter,
+                 started_s: float | None = None) -> None:
         self.machine, self.window, self.renderer = machine, window, renderer
         self.viewer, self.audio, self.inputs = viewer, audio, inputs
         self.tracker, self.scripted = tracker, scripted
@@ -145,7 +149,7 @@ class WindowHost:
         self.time = GameTime()
         self.music = MusicClock()
         self._music_key: tuple | None = None
-        self.started_s = clock()
+        self.started_s = clock() if started_s is None else started_s
         self.frames = FrameTimes()
         self.quit = False
         self.shots = list(scripted.script.shots) if scripted is not None else []
@@ -178,8 +182,13 @@ class WindowHost:
         now = self.time.update(host_s, self._music_now_s(host_s))
         machine = self.machine
         events = self.events()
-        if any(getattr(event, "type", None) == _quit_type() for event in events):
-            self.quit = True
+        quit_type, device_removed = _event_types()
+        for event in events:
+            kind = getattr(event, "type", None)
+            if kind == quit_type:
+                self.quit = True
+            elif kind == device_removed and not getattr(event, "iscapture", False):
+                self.audio.device_lost(host_s)
         for action in self.inputs.actions(events, now):
             machine.action(action, now)
         if self.scripted is not None:
@@ -223,34 +232,44 @@ class WindowHost:
             machine.state.name == shot.on and now_s >= came_up + shot.after_s
         if due:
             self.shots.pop(0)
-            write_png(shot.path, self.window.screenshot())
+            picture = self.window.screenshot()
+            write_png(shot.path, picture)
+            facts = shown_facts(self.last_view, picture.shape[1], picture.shape[0])
+            write_atomic(Path(shot.path).with_suffix(".json"), json.dumps(facts, indent=1))
 
-    def run(self, until_s: float | None = None) -> None:
-        """Frames until the window is closed, ``until_s`` of game time, or the script is done
-        and the cabinet is back in its attract loop."""
+    def run(self, until_s: float | None = None, *, stop_when_done: bool = False) -> None:
+        """Frames until the window is closed, ``until_s`` of game time, or (``stop_when_done``)
+        the script's presses and screenshots are done and the cabinet is back in its attract
+        loop."""
         self.begin()
         while not self.quit:
             self.step()
             if until_s is not None and self.time.update(self.host_s()) >= until_s:
                 break
-            if self.scripted is not None and self.scripted.finished \
-                    and self.machine.state.name == "attract" and not self.shots:
+            if stop_when_done and self.scripted.finished and not self.shots \
+                    and self.machine.state.name == "attract":
                 break
 
-    def close(self) -> None:
-        for part in (self.tracker, self.audio, self.renderer, self.window):
-            closing = getattr(part, "shutdown", None) or getattr(part, "close", None) \
-                or getattr(part, "release", None)
-            if closing is not None:
-                closing()
+def shown_facts(view: Any, width: int, height: int) -> dict:
+    """What a screenshot shows, as data beside it (``NAME.json``): the screen, the music time,
+    and the figures in display space — for a test (or a person) to check the picture against."""
+    facts: dict = {"state": view.state, "now_s": view.now_s, "width": width, "height": height,
+                   "status": list(view.status)}
+    dance = view.dance
+    if dance is not None:
+        facts.update(music_t_s=dance.music_t_s, mirrored=dance.mirrored,
+                     character_m=dance.character_m.tolist(),
+                     ghosts=[{"t_s": ghost.t_s, "offset_m": ghost.offset_m,
+                              "is_next": ghost.is_next, "alpha": ghost.alpha,
+                              "joints_m": ghost.joints_m.tolist()} for ghost in dance.ghosts],
+                     flashes=[{"marker": flash.marker, "text": flash.text}
+                              for flash in dance.flashes])
+    return facts
 
 
 def write_png(path: Path, rgb: Any) -> None:
     """A picture ``(h, w, 3)`` RGB as a PNG file, replaced whole (never torn)."""
     import cv2
-
-    from clonemotion.atomicfile import write_atomic
-    from clonemotion.errors import DisplayError
 
     ok, encoded = cv2.imencode(".png", rgb[..., ::-1])
     if not ok:
@@ -264,7 +283,8 @@ def _pygame_events() -> list:
     return pygame.event.get()
 
 
-def _quit_type() -> int:
+def _event_types() -> tuple[int, int]:
+    """pygame's event types for closing the window and a sound device going."""
     import pygame
 
-    return pygame.QUIT
+    return pygame.QUIT, pygame.AUDIODEVICEREMOVED

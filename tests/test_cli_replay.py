@@ -137,3 +137,50 @@ def test_calibrating_from_a_take_with_no_t_pose_says_which_option_helps(corpus, 
                  "--out", str(tmp_path / "b.toml")]) == 1
     error = capsys.readouterr().err
     assert "raise both arms to the sides" in error and "--standing accepts" in error
+
+
+# -- filming a replay (offscreen, the same pictures the cabinet shows) --------------------------
+
+GOLDEN_PLAY = SONGS.parent / "tests" / "golden" / "first-steps-close"
+
+
+def _replay_play(*arguments):
+    return main(["replay", "--play", str(GOLDEN_PLAY), "--folder", str(SONGS),
+                 "--size", "160x90", "--fps", "4", *map(str, arguments)])
+
+
+def test_a_replay_filmed_as_png_frames_ends_on_its_results(tmp_path, capsys):
+    import cv2
+
+    folder = tmp_path / "frames"
+    assert _replay_play("--frames", folder) == 0
+    out = capsys.readouterr().out
+    assert "the same result as the play showed" in out  # filming changes nothing in the play
+    frames = sorted(folder.glob("frame_*.png"))
+    assert f"filmed {len(frames)} pictures of 160x90 at 4 a second into {folder}" in out
+    first, last = (cv2.imread(str(path)) for path in (frames[0], frames[-1]))
+    assert first.shape == last.shape == (90, 160, 3)
+    assert np.abs(first.astype(int) - last.astype(int)).mean() > 5  # the play, then results
+
+
+def test_a_replay_filmed_as_a_video_has_every_picture(tmp_path, capsys):
+    import cv2
+
+    video = tmp_path / "play.avi"
+    assert _replay_play("--video", video) == 0
+    out = capsys.readouterr().out
+    pictures = int(out.split("filmed ")[1].split(" ")[0])
+    capture = cv2.VideoCapture(str(video))
+    assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == pictures
+    capture.release()
+
+
+@pytest.mark.parametrize("arguments, words", [
+    (("--size", "wide"), "WIDTHxHEIGHT"),
+    (("--size", "10x10"), "from 64x64"),
+    (("--fps", "0"), "1 to 240"),
+])
+def test_bad_film_settings_say_what_to_give(tmp_path, capsys, arguments, words):
+    assert main(["replay", "--play", str(GOLDEN_PLAY), "--folder", str(SONGS),
+                 "--frames", str(tmp_path / "f"), *arguments]) != 0
+    assert words in capsys.readouterr().err

@@ -201,6 +201,9 @@ class FakeAudio:
     def status(self):
         return ("no sound: running on the system clock",)
 
+    def device_lost(self, host_s):
+        raise AssertionError("no sound device went away in these tests")
+
 
 class NoButtons:
     def actions(self, events, now_s):

@@ -220,6 +220,26 @@ class FrameViewer:
                          self._dance(dance) if dance is not None else None, calibration,
                          results, tuple(status))
 
+    def play_frame(self, dance: Dance, now_s: float, status: Sequence[str] = ()) -> FrameView:
+        """The picture of a play without a cabinet around it (a replay rendered to frames):
+        the play screen's view as :class:`~clonemotion.game.states.Play` gives it."""
+        session = dance.session
+        screen = {"state": "play", "song": dance.song.id, "music_t_s": dance.music_t_s,
+                  "speed": dance.speed, "moment_score": session.moment_score,
+                  "ghosts": [key.t_s for key in session.chart.upcoming(dance.music_t_s, GHOSTS)]}
+        return FrameView("play", float(now_s), _freeze(screen), self._dance(dance), None, None,
+                         tuple(status))
+
+    def results_frame(self, result: Any, session: Any, now_s: float,
+                      status: Sequence[str] = ()) -> FrameView:
+        """The results screen of a finished play without a cabinet (a replay's last frames),
+        as :class:`~clonemotion.game.states.Results` gives it (no high-score rank)."""
+        screen = {"state": "results", "score": result.score, "grade": result.grade,
+                  "moment_score": result.moment_score,
+                  "advice": [item.text for item in result.advice], "high_score_rank": None}
+        return FrameView("results", float(now_s), _freeze(screen), None, None,
+                         self._results(result, session), tuple(status))
+
     def _dance(self, dance: Dance) -> DanceView:
         motion = dance.motion
         positions = motion.positions_m
