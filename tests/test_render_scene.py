@@ -335,3 +335,18 @@ def test_frames_reuse_the_scenes_buffers_and_release_frees_every_gl_object(ctx, 
     renderer.release()
     release_framebuffer(fbo)
     assert all(isinstance(thing.mglo, moderngl.InvalidObject) for thing in owned)
+
+
+def test_a_missing_or_broken_shader_is_an_error_naming_the_file(ctx, tmp_path, monkeypatch):
+    from clonemotion.render import scene
+
+    shaders = scene.shader_folder()
+    for path in shaders.glob("scene_*"):
+        (tmp_path / path.name).write_text(path.read_text())
+    monkeypatch.setattr(scene, "shader_folder", lambda: tmp_path)
+    (tmp_path / "scene_flash.frag").unlink()
+    with pytest.raises(DisplayError, match="scene_flash.frag"):
+        scene.Scene(ctx)
+    (tmp_path / "scene_flash.frag").write_text("#version 330 core\nvoid main() { oops; }\n")
+    with pytest.raises(DisplayError, match="do not compile"):
+        scene.load_program(ctx, "scene_flash.vert", "scene_flash.frag")

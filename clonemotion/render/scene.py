@@ -262,14 +262,33 @@ def figure_slots(joints_m: np.ndarray) -> np.ndarray:
     return slots
 
 
+PROGRAMS = {"sphere": ("scene_sphere.vert", "scene_colour.frag"),
+            "bone": ("scene_bone.vert", "scene_colour.frag"),
+            "shadow": ("scene_shadow.vert", "scene_shadow.frag"),
+            "flash": ("scene_flash.vert", "scene_flash.frag"),
+            "stage": ("scene_floor.vert", "scene_floor.frag")}
+
+
+def _load_programs(ctx: moderngl.Context) -> dict[str, moderngl.Program]:
+    """Every program the scene uses; on an error the ones made are released."""
+    programs: dict[str, moderngl.Program] = {}
+    try:
+        for name, (vertex, fragment) in PROGRAMS.items():
+            programs[name] = load_program(ctx, vertex, fragment)
+    except BaseException:
+        for program in programs.values():
+            program.release()
+        raise
+    return programs
+
+
 class _Figures:
     """The programs and static instance data that draw any figure from its uniform slots."""
 
-    def __init__(self, ctx: moderngl.Context) -> None:
+    def __init__(self, ctx: moderngl.Context, programs: dict[str, moderngl.Program]) -> None:
         self.ctx = ctx
-        self.sphere = load_program(ctx, "scene_sphere.vert", "scene_colour.frag")
-        self.bone = load_program(ctx, "scene_bone.vert", "scene_colour.frag")
-        self.shadow = load_program(ctx, "scene_shadow.vert", "scene_shadow.frag")
+        self.sphere, self.bone, self.shadow = (programs[name]
+                                               for name in ("sphere", "bone", "shadow"))
         self.programs = (self.sphere, self.bone)
         joints, radii, colours = [], [], []
         for index, name in enumerate(GAME_JOINTS):
@@ -380,9 +399,9 @@ class _Flashes:
 
     ROW = np.dtype([("centre", "f4", 3), ("colour", "f4", 3), ("life", "f4")])
 
-    def __init__(self, ctx: moderngl.Context) -> None:
+    def __init__(self, ctx: moderngl.Context, program: moderngl.Program) -> None:
         self.ctx = ctx
-        self.program = load_program(ctx, "scene_flash.vert", "scene_flash.frag")
+        self.program = program
         self.capacity = 0
         self.buffer: moderngl.Buffer | None = None
         self.indices: moderngl.Buffer | None = None
@@ -434,9 +453,10 @@ class Scene:
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
-        self.figures = _Figures(ctx)
-        self.flashes = _Flashes(ctx)
-        self.stage_program = load_program(ctx, "scene_floor.vert", "scene_floor.frag")
+        programs = _load_programs(ctx)  # first: a missing shader leaves nothing behind
+        self.figures = _Figures(ctx, programs)
+        self.flashes = _Flashes(ctx, programs["flash"])
+        self.stage_program = programs["stage"]
         self.stage_program["u_radii"].value = STAGE_RADII_M
         self.stage_program["u_centre_colour"].value = STAGE_CENTRE
         self.stage_program["u_edge_colour"].value = STAGE_EDGE
