@@ -146,7 +146,10 @@ class AudioDirector:
         self._next_reopen_s: float | None = None
         self.config = config
         self.player = player if player is not None else MusicPlayer(mixer)
-        self.sounds = sounds if sounds is not None else SoundBank(mixer)
+        if sounds is None:
+            sounds = SoundBank(mixer)
+            sounds.prepare()  # made now, at start-up (0.2 s), not at the first coin
+        self.sounds = sounds
         self._music_of = _music_lookup(songs)
         self._previous: FrameView | None = None
         self._dance: _DanceMusic | None = None

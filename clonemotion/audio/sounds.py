@@ -185,11 +185,19 @@ class SoundBank:
         self.mixer = mixer
         self._sounds = {}
         self._track = None
+        self.prepare()
 
     def prepare(self) -> None:
-        """Make every sound now (at start-up) rather than at its first use."""
-        for name in SOUND_NAMES:
-            self._sound(name)
+        """Make every sound now (at start-up) rather than at its first use (nothing to make
+        on a silent mixer; a pygame error marks the mixer failed)."""
+        if not self.mixer.available:
+            return
+        import pygame
+        try:
+            for name in SOUND_NAMES:
+                self._sound(name)
+        except pygame.error as error:
+            self.mixer.fail(f"sound failed: {error}; the game runs on the system clock")
 
     def _sound(self, name: str):
         if name not in self._sounds:
