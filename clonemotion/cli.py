@@ -951,10 +951,12 @@ def _play_window(args: argparse.Namespace) -> int:
     from clonemotion.game.headless import Dancer, Script, ScriptedCabinet, load_script
     from clonemotion.game.host import open_cabinet
     from clonemotion.game.input import InputMapper, open_joysticks
+    from clonemotion.game.operator import Operator
     from clonemotion.kinematics import Body
     from clonemotion.render.display import window_renderer
     from clonemotion.render.view import FrameViewer
     from clonemotion.render.window import Window
+    from clonemotion.tracking.doctor import diagnose
     from clonemotion.tracking.registry import open_source
     from clonemotion.window_host import TrackerLink, WindowHost
 
@@ -971,18 +973,28 @@ def _play_window(args: argparse.Namespace) -> int:
         _, seed_pose = calibration_pose(Body.from_stature(1.70))
         tracker = TrackerLink(lambda config: open_source(
             config, clock=lambda: time.perf_counter() - started, seed_pose_m=seed_pose))
-    machine = open_cabinet(settings, datetime.now().astimezone(),
-                           seed=script.seed if script is not None else time.time_ns() % 2**31)
     with ExitStack() as stack:
-        stack.callback(machine.cabinet.credits.credits.close)
         window = Window.from_config(settings)
         stack.callback(window.close)
         renderer = window_renderer(window)
         stack.callback(renderer.release)
         mixer = open_mixer(settings)
         stack.callback(mixer.close)
-        audio = AudioDirector(mixer, machine.cabinet.songs_folder,
-                              lambda: machine.cabinet.config)
+
+        def devices(config) -> list[str]:
+            """The operator's Devices page: the doctor's report on the running game."""
+            renderer_name = window.ctx.info.get("GL_RENDERER", "?")
+            return (diagnose(config) + audio.doctor_lines()
+                    + [f"display: {window.width}x{window.height} window, OpenGL "
+                       f"{window.ctx.version_code / 100:.1f} on {renderer_name}"]
+                    + [f"display: {note}" for note in window.notes])
+
+        machine = open_cabinet(settings, datetime.now().astimezone(),
+                               seed=script.seed if script is not None else
+                               time.time_ns() % 2**31,
+                               operator=lambda: Operator(diagnose=devices))
+        stack.callback(machine.cabinet.credits.credits.close)
+        audio = AudioDirector(mixer, machine.cabinet.songs_folder, lambda: machine.cabinet.config)
         stack.callback(audio.close)
         if tracker is not None:
             stack.callback(tracker.shutdown)
@@ -1064,9 +1076,11 @@ def _record(args: argparse.Namespace) -> int:
 
 
 def _doctor(args: argparse.Namespace) -> int:
+    from clonemotion.audio import doctor_lines as sound_lines
+    from clonemotion.render.gl import doctor_lines as display_lines
     from clonemotion.tracking.doctor import diagnose
 
-    for line in diagnose(args.settings):
+    for line in diagnose(args.settings) + sound_lines(args.settings) + display_lines():
         print(line)
     return 0
 

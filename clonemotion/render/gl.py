@@ -62,3 +62,24 @@ def release_framebuffer(fbo: moderngl.Framebuffer) -> None:
         if attachment is not None:
             attachment.release()
     fbo.release()
+
+
+def doctor_lines() -> list[str]:
+    """What ``clonemotion doctor`` says about the picture: the OpenGL the offscreen path gets
+    (its renderer and version, or what is wrong), and whether there is a screen for a window."""
+    import os
+
+    try:
+        ctx = standalone_context()
+    except DisplayError as error:
+        lines = [f"display: offscreen OpenGL: {error}"]
+    else:
+        info = ctx.info
+        lines = [f"display: offscreen OpenGL {ctx.version_code / 100:.1f} on "
+                 f"{info.get('GL_RENDERER', '?')} ({info.get('GL_VENDOR', '?')})"]
+        ctx.release()
+    screen = os.environ.get("WAYLAND_DISPLAY") or os.environ.get("DISPLAY")
+    lines.append(f"display: a window can open on {screen}" if screen else
+                 "display: no screen (DISPLAY and WAYLAND_DISPLAY unset): `clonemotion play` "
+                 "needs one; offscreen rendering (replay --frames) works without")
+    return lines
