@@ -32,6 +32,7 @@ from clonemotion.atomicfile import write_atomic
 from clonemotion.errors import CloneMotionError, DisplayError
 from clonemotion.game.clock import GameTime, MusicClock
 from clonemotion.game.machine import Machine
+from clonemotion.tracking.camera import REDUCED_NOTE
 from clonemotion.tracking.frame import MarkerFrame
 from clonemotion.tracking.source import SourceStatus, StatusEvent
 
@@ -55,6 +56,7 @@ class TrackerLink:
         self.opener = opener
         self.source: Any = None
         self.problem: str | None = "tracker: opening"
+        self.mode: str | None = None  # a line that stays while the source is open
         self._settings: tuple | None = None
         self._next_try_s = 0.0
         self._opening: Future | None = None
@@ -88,6 +90,8 @@ class TrackerLink:
                 self.close()
                 return []
             self.problem = None
+            inner = getattr(self.source, "source", self.source)  # behind the labeling
+            self.mode = f"tracker: {REDUCED_NOTE}" if getattr(inner, "reduced", False) else None
         items = self.source.poll()
         for item in items:
             if isinstance(item, StatusEvent):
@@ -102,6 +106,7 @@ class TrackerLink:
         if self.source is not None:
             self.source.close()
             self.source = None
+        self.mode = None
 
     def shutdown(self) -> None:
         self.close()
@@ -197,8 +202,7 @@ class WindowHost:
         if self.tracker is not None:
             for item in self.tracker.poll(machine.cabinet.config, host_s):
                 self._feed(item)
-            if self.tracker.problem:
-                status.append(self.tracker.problem)
+            status.extend(line for line in (self.tracker.problem, self.tracker.mode) if line)
         machine.tick(now)
         if self.scripted is not None:
             self.scripted.dance(machine, now)

@@ -298,3 +298,21 @@ def test_tracker_samples_reach_the_game_restamped_to_game_time(tmp_path):
     # the sample's music time is the game's at its arrival, not the host clock's
     assert latest.t_s == pytest.approx(state.music_t_s(host.machine.cabinet, host.time.update(
         host.host_s())), abs=0.05)
+
+
+def test_a_one_camera_tracker_is_labelled_reduced_while_it_is_open():
+    class OneCamera(FakeSource):
+        reduced = True
+
+    class Labelled(FakeSource):
+        def __init__(self):
+            super().__init__()
+            self.source = OneCamera()
+
+    link = TrackerLink(lambda config: Labelled(), submit=_at_once)
+    config = dict.fromkeys(_settings(), "")
+    link.poll(config, 0.0)
+    assert link.mode is not None and "reduced 2D mode" in link.mode
+    config["tracker.source"] = "usb"
+    link.close()
+    assert link.mode is None
