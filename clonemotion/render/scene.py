@@ -76,12 +76,14 @@ MARKER_COLOUR = (0.35, 1.0, 0.55)
 MARKER_RADIUS_M = 0.06
 SHADOW_STRENGTH = 0.45
 
-# Where the blob shadows fall from (midway between two joints) and their radius on the floor
+# Where the blob shadows fall from (midway between two joints) and their radius on the floor;
+# a ghost casts only the first few (its pixels are most of a shadow's cost on llvmpipe).
 SHADOW_POINTS = (("pelvis", "chest", 0.22), ("left_foot", "left_foot_end", 0.13),
                  ("right_foot", "right_foot_end", 0.13), ("left_knee", "left_knee", 0.1),
                  ("right_knee", "right_knee", 0.1), ("left_hand", "left_hand", 0.08),
                  ("right_hand", "right_hand", 0.08), ("head", "head_end", 0.12),
                  ("left_elbow", "left_elbow", 0.08), ("right_elbow", "right_elbow", 0.08))
+GHOST_SHADOW_POINTS = 3
 STAGE_RADII_M = (2.4, 1.1)  # an ellipse: wide enough for the ghosts' lane
 STAGE_CENTRE, STAGE_EDGE, STAGE_RIM = (0.31, 0.31, 0.42), (0.15, 0.15, 0.24), (0.45, 0.55, 0.85)
 
@@ -384,9 +386,10 @@ class _Figures:
         (self.coarse_bones if coarse else self.bones).render(moderngl.TRIANGLES)
         self.ctx.disable(moderngl.CULL_FACE)
 
-    def draw_shadow(self, strength: float) -> None:
+    def draw_shadow(self, strength: float, points: int = len(SHADOW_POINTS)) -> None:
+        """The first ``points`` of :data:`SHADOW_POINTS`' blobs."""
         self.shadow["u_strength"].value = strength
-        self.shadows.render(moderngl.TRIANGLES)
+        self.shadows.render(moderngl.TRIANGLES, vertices=6 * points)
 
     def release(self) -> None:
         for thing in (*self.vertex_arrays, *self.buffers, *self.programs, self.shadow):
@@ -498,14 +501,14 @@ class Scene:
             figures.load(character, None, figures.programs)
             figures.style(CHARACTER_TINT, 0.0)
             figures.draw()
-            shadows.append((character, None, SHADOW_STRENGTH))
+            shadows.append((character, None, SHADOW_STRENGTH, len(SHADOW_POINTS)))
             for ghost in dance.ghosts:
                 slots = figure_slots(ghost.joints_m)
                 tint = NEXT_GHOST_TINT if ghost.is_next else GHOST_TINT
                 alpha = (NEXT_GHOST_ALPHA if ghost.is_next else 1.0) * ghost.alpha
                 translucent.append((slots, None, (*tint, alpha), 0.85, 1.1,
                                     0.9 if ghost.is_next else 0.3, ghost.offset_m > 0.3))
-                shadows.append((slots, None, SHADOW_STRENGTH * ghost.alpha))
+                shadows.append((slots, None, SHADOW_STRENGTH * ghost.alpha, GHOST_SHADOW_POINTS))
             if dance.avatar_m is not None:
                 translucent.append((figure_slots(dance.avatar_m), dance.avatar_confidence,
                                     AVATAR_TINT, 0.9, 1.2, 0.15, False))
@@ -513,16 +516,16 @@ class Scene:
             calibration: CalibrationView = view.calibration
             silhouette = figure_slots(calibration.silhouette_m)
             translucent.append((silhouette, None, SILHOUETTE_TINT, 1.0, 1.0, 0.1, False))
-            shadows.append((silhouette, None, SHADOW_STRENGTH * 0.6))
+            shadows.append((silhouette, None, SHADOW_STRENGTH * 0.6, len(SHADOW_POINTS)))
             if calibration.markers_m is not None:
                 self._draw_markers(np.asarray(calibration.markers_m))
 
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
         target.depth_mask = False
-        for slots, alpha, strength in shadows:
+        for slots, alpha, strength, points in shadows:
             figures.load(slots, alpha, (figures.shadow,))
-            figures.draw_shadow(strength)
+            figures.draw_shadow(strength, points)
 
         # Translucent figures, farthest first, each limb's near side only (back faces culled);
         # overlapping limbs of one figure blend over each other, as glass would.
