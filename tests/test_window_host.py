@@ -17,6 +17,7 @@ from clonemotion.errors import TrackerError
 from clonemotion.game.clock import GameTime
 from clonemotion.game.headless import ScriptedCabinet, load_script
 from clonemotion.game.host import open_cabinet
+from clonemotion.game.input import key_code
 from clonemotion.render.view import FrameViewer
 from clonemotion.tracking.frame import MarkerFrame
 from clonemotion.tracking.source import SourceStatus, StatusEvent
@@ -316,3 +317,81 @@ def test_a_one_camera_tracker_is_labelled_reduced_while_it_is_open():
     config["tracker.source"] = "usb"
     link.close()
     assert link.mode is None
+
+
+class Keyboard:
+    """A person at the cabinet's buttons: each frame, what they press given what the screen
+    shows (a key down this frame, up the next), as pygame events."""
+
+    def __init__(self, host_of, plan):
+        import pygame
+
+        self.pygame = pygame
+        self.host_of, self.plan = host_of, plan
+        self.held: list = []
+        self.pressed: list[tuple[str, str]] = []
+
+    def __call__(self):
+        pygame = self.pygame
+        events = [pygame.event.Event(pygame.KEYUP, key=key) for key in self.held]
+        self.held = []
+        host = self.host_of()
+        machine = host.machine
+        came_up = machine.transitions[-1].t_s if machine.transitions else 0.0
+        now = host.time.update(host.host_s())
+        key = self.plan(machine, now - came_up, self.pressed)
+        if key is not None:
+            code = key_code(key)
+            events.append(pygame.event.Event(pygame.KEYDOWN, key=code))
+            self.held.append(code)
+            self.pressed.append((machine.state.name, key))
+        return events
+
+
+def test_a_person_plays_a_song_from_the_coin_to_the_high_score_with_the_keys(tmp_path):
+    """Pay mode, the default keys: a coin ("5"), start ("return"), the first song ("space"),
+    calibration and the dance by the dancer, the results ("return"), the name "B" ("right"
+    then "return"); the high score is in the database under that name."""
+    from clonemotion.game.headless import Dancer, Script
+    from clonemotion.game.input import InputMapper
+
+    config_path = venue(tmp_path)
+    config_path.write_text(config_path.read_text().replace('coin_mode = "free"',
+                                                           'coin_mode = "pay"'))
+    config = load_config(config_path)
+    machine = open_cabinet(config, EPOCH, seed=4)
+
+    def plan(machine, up_s, pressed):
+        state = machine.state.name
+        done = [key for screen, key in pressed if screen == state]
+        if up_s < 0.3:
+            return None
+        if state == "attract" and machine.transitions == []:
+            return "5" if not done else ("return" if done == ["5"] else None)
+        if state == "select" and not done:
+            return "space"
+        if state == "results" and not done and up_s > 1.0:
+            return "return"
+        if state == "name_entry":
+            return ["right", "return"][len(done)] if len(done) < 2 else None
+        return None
+
+    holder = {}
+    keyboard = Keyboard(lambda: holder["host"], plan)
+    dancer = ScriptedCabinet(Script((), (Dancer(delay_s=0.05),)), report=lambda line: None)
+    host = WindowHost(machine, FakeWindow(), Recorder(), FrameViewer("mirror"), FakeAudio(),
+                      InputMapper.from_config(config), scripted=dancer, events=keyboard,
+                      clock=SteppedClock(1 / 30))
+    holder["host"] = host
+    host.begin()
+    while host.time.update(host.host_s()) < 200.0:
+        host.step()
+        if machine.state.name == "name_entry":
+            song = machine.cabinet.song.id
+        if machine.cabinet.names:
+            break
+    assert machine.cabinet.names == ["B"], [t.target for t in machine.transitions]
+    best = machine.cabinet.credits.store.high_scores(song)
+    assert best and best[0].name == "B" and best[0].score == machine.cabinet.result.score
+    assert machine.cabinet.credits.store.coins_total() == 1
+    machine.cabinet.credits.credits.close()
