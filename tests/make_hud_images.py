@@ -3,7 +3,8 @@
 Run ``.venv/bin/python tests/make_hud_images.py`` from the repository root to draw
 ``tests/images/hud_play.png`` and ``tests/images/hud_results.png`` again (after a change to the
 HUD that is meant to change them: look at them before committing). The tests compare the HUD
-with these pictures (see ``tests/test_render_hud.py`` for the tolerance).
+with these pictures (see ``tests/test_render_hud.py`` for the tolerance). With ``--bench`` it
+times the HUD of every screen at 1280 x 720 instead (median of 300 pictures).
 
 The views come from the headless cabinet (``tests/render_scenes.py``): the play 12 s into the
 song with two of the host's status lines, and the results screen 1 s in with the advised
@@ -170,9 +171,51 @@ def load_png(path: Path) -> np.ndarray:
         height, width, 4).copy()
 
 
+def bench(width: int = 1280, height: int = 720, frames: int = 300) -> dict[str, float]:
+    """Median milliseconds of one HUD picture per screen (drawn and finished: on llvmpipe the
+    GPU's work is the CPU's), over ``frames`` pictures after a few to fill the text cache."""
+    import tempfile
+    import time
+
+    from clonemotion.render.gl import framebuffer, standalone_context
+    from clonemotion.render.screens import Hud
+
+    with tempfile.TemporaryDirectory() as folder:
+        views = evening_views(Path(folder) / "evening")
+        views.update(attract_and_operator_views(Path(folder) / "attract"))
+    ctx = standalone_context()
+    fbo = framebuffer(ctx, width, height)
+    fbo.use()
+    hud = Hud(ctx)
+    medians = {}
+    for name, view in views.items():
+        for _ in range(5):
+            hud.draw(view, width, height)
+        times = []
+        for _ in range(frames):
+            fbo.clear(*BACKGROUND, 1.0)
+            ctx.finish()
+            start = time.perf_counter()
+            hud.draw(view, width, height)
+            ctx.finish()
+            times.append(time.perf_counter() - start)
+        medians[name] = float(np.median(times) * 1000.0)
+    hud.release()
+    ctx.release()
+    return medians
+
+
 def main() -> None:
+    import argparse
     import tempfile
 
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--bench", action="store_true",
+                        help="time the HUD of every screen at 1280 x 720 instead")
+    if parser.parse_args().bench:
+        for name, ms in bench().items():
+            print(f"{name:24s} {ms:6.2f} ms")
+        return
     IMAGES.mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory() as folder:
         views = evening_views(Path(folder))

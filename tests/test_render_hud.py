@@ -302,3 +302,28 @@ def test_the_picture_matches_its_reference(hud, ctx, views, name):
     assert (difference > 48).mean() <= 0.005, \
         f"{(difference > 48).sum()} pixels differ; run tests/make_hud_images.py if meant"
     assert difference.mean() < 2.0
+
+
+def test_the_overlay_layers_backdrops_shapes_lines_then_text_whatever_the_order_added(ctx, hud):
+    from clonemotion.render.gl import framebuffer, release_framebuffer
+    from clonemotion.render.overlay import Overlay
+
+    overlay = Overlay(ctx, hud.texts.atlas)
+    fbo = framebuffer(ctx, 100, 60)
+    try:
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 1.0)
+        hud.texts.next_frame()
+        overlay.begin(100, 60)
+        overlay.text(hud.texts.image("█", 40, (0, 0, 255)), 4, 4)  # a solid block of text
+        overlay.disc(30, 30, 20, (0.0, 1.0, 0.0, 1.0))
+        overlay.rect(0, 0, 100, 60, (1.0, 0.0, 0.0, 0.5))  # translucent, over the backdrop
+        overlay.backdrop(0, 0, 100, 60, (1.0, 1.0, 1.0))  # added last, drawn first
+        overlay.flush()
+        pixels = np.frombuffer(fbo.read(components=3), np.uint8).reshape(60, 100, 3)[::-1]
+    finally:
+        overlay.release()
+        release_framebuffer(fbo)
+    assert tuple(pixels[55, 95]) == pytest.approx((255, 128, 128), abs=2)  # red over white
+    assert tuple(pixels[30, 45]) == pytest.approx((0, 255, 0), abs=2)  # the disc over both
+    assert tuple(pixels[20, 14]) == pytest.approx((0, 0, 255), abs=2)  # the text over all

@@ -5,8 +5,10 @@ depth test and face culling off, nothing cleared).
 Conventions: pixels of the picture being drawn, origin at the top left, x to the right, y down;
 colours are straight-alpha RGBA, 0..1 floats.
 
-Order: three layers, each in the order its shapes were added: plain shapes (rectangles: panels,
-bars, outlines), then soft-edged ones (lines, curves, discs, rings), then text. A HUD puts text
+Order: opaque backdrops first (whole screens' panels, drawn without blending: on llvmpipe a
+blended pixel costs about twice an opaque one), then three layers, each in the order its shapes
+were added: plain shapes (rectangles: panels, bars, outlines), then soft-edged ones (lines,
+curves, discs, rings), then text. A HUD puts text
 over shapes and marks over panels, never a panel over text, so the layers lose nothing; in
 exchange each layer has its own minimal shader. On llvmpipe (software GL, where the cabinet's
 budget is counted) a pixel's cost is its shader's: one shader with a branch per kind of shape
@@ -74,15 +76,22 @@ class _Layer:
         self.vbo = ctx.buffer(reserve=self.capacity * self.floats * 4, dynamic=True)
         self.vao = ctx.vertex_array(self.program, [(self.vbo, layout, *attributes)])
 
-    def draw(self, vertices: np.ndarray, width: int, height: int) -> None:
-        count = len(vertices)
-        if count > self.capacity:
-            while self.capacity < count:
+    def draw(self, vertices: np.ndarray, width: int, height: int,
+             count: int | None = None) -> None:
+        """Upload the vertices and draw the first ``count`` of them (all by default)."""
+        total = len(vertices)
+        if total > self.capacity:
+            while self.capacity < total:
                 self.capacity *= 2
             self.vbo.orphan(self.capacity * self.floats * 4)
         self.vbo.write(vertices)
         self.size.value = (float(width), float(height))
-        self.vao.render(moderngl.TRIANGLES, vertices=count)
+        self.vao.render(moderngl.TRIANGLES, vertices=total if count is None else count)
+
+    def draw_rest(self, first: int, total: int) -> None:
+        """Draw the uploaded vertices from ``first`` on."""
+        if total > first:
+            self.vao.render(moderngl.TRIANGLES, vertices=total - first, first=first)
 
     def release(self) -> None:
         for thing in (self.vao, self.vbo, self.program):
@@ -99,6 +108,7 @@ class Overlay:
         self.atlas = atlas
         self._layers = {name: _Layer(ctx, name, initial_vertices) for name in _LAYERS}
         self._layers["text"].program["u_atlas"].value = 0
+        self._backdrops: list[tuple] = []
         self._plain: list[tuple] = []
         self._soft: list[np.ndarray] = []
         self._texts: list[tuple] = []
@@ -111,7 +121,13 @@ class Overlay:
     def begin(self, width: int, height: int) -> None:
         """Start a picture of ``width`` x ``height`` pixels (what was added before is dropped)."""
         self.width, self.height = max(int(width), 1), max(int(height), 1)
-        self._plain, self._soft, self._texts = [], [], []
+        self._backdrops, self._plain, self._soft, self._texts = [], [], [], []
+
+    def backdrop(self, x: float, y: float, w: float, h: float,
+                 colour: tuple[float, float, float]) -> None:
+        """An opaque rectangle under everything else of the picture (hiding what is there)."""
+        if w > 0 and h > 0:
+            self._backdrops.append((x, y, x + w, y + h, *colour[:3], 1.0))
 
     def rect(self, x: float, y: float, w: float, h: float, colour: Colour) -> None:
         """A filled rectangle from its top left corner."""
@@ -199,8 +215,9 @@ class Overlay:
     def flush(self) -> None:
         """Draw everything added since :meth:`begin` into the bound framebuffer."""
         batches = []
-        if self._plain:
-            quads = np.array(self._plain, dtype=np.float32)
+        backdrops = len(self._backdrops)  # the first plain quads, drawn without blending
+        if self._plain or backdrops:
+            quads = np.array(self._backdrops + self._plain, dtype=np.float32)
             vertices = np.empty((len(quads), 6, 6), dtype=np.float32)
             vertices[:, :, 0] = quads[:, _X]
             vertices[:, :, 1] = quads[:, _Y]
@@ -221,20 +238,27 @@ class Overlay:
             vertices[:, :, 3] = quads[:, _V]
             vertices[:, :, 4:9] = quads[:, None, 8:13]
             batches.append(("text", vertices.reshape(-1, 9)))
-        self._plain, self._soft, self._texts = [], [], []
-        self.draw_calls = len(batches)
+        self.draw_calls = len(batches) + bool(backdrops and self._plain)
         self.vertices = sum(len(vertices) for _, vertices in batches)
+        self._backdrops, self._plain, self._soft, self._texts = [], [], [], []
         if not batches:
             return
         ctx = self.ctx
-        ctx.enable(moderngl.BLEND)
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         ctx.blend_func = (moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA,
                           moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)
         if self.atlas is not None:
             self.atlas.use(location=0)
         for name, vertices in batches:
-            self._layers[name].draw(vertices, self.width, self.height)
+            layer = self._layers[name]
+            if name == "plain" and backdrops:
+                ctx.disable(moderngl.BLEND)
+                layer.draw(vertices, self.width, self.height, count=6 * backdrops)
+                ctx.enable(moderngl.BLEND)
+                layer.draw_rest(6 * backdrops, len(vertices))
+            else:
+                ctx.enable(moderngl.BLEND)
+                layer.draw(vertices, self.width, self.height)
 
     def gl_objects(self) -> tuple:
         """Every GL object the overlay holds (programs, buffers, vertex arrays)."""
@@ -242,7 +266,7 @@ class Overlay:
                      for thing in (layer.program, layer.vbo, layer.vao))
 
     def release(self) -> None:
-        self._plain, self._soft, self._texts = [], [], []
+        self._backdrops, self._plain, self._soft, self._texts = [], [], [], []
         for layer in self._layers.values():
             layer.release()
 

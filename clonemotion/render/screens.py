@@ -48,6 +48,7 @@ ALERT: Colour = (1.0, 0.36, 0.3, 1.0)
 SEEN: Colour = (0.3, 0.9, 0.4, 1.0)
 UNSEEN: Colour = (0.9, 0.22, 0.2, 1.0)
 PANEL: Colour = (0.03, 0.04, 0.08, 0.62)
+BACKDROP = (0.035, 0.04, 0.075)  # opaque: the 2D screens' whole panels
 TRACK: Colour = (1.0, 1.0, 1.0, 0.14)
 REFERENCE: Colour = (0.92, 0.94, 1.0, 1.0)
 PLAYER: Colour = (1.0, 0.55, 0.15, 1.0)
@@ -561,7 +562,8 @@ class Hud:
         w, h = self.width, self.height
         m = self.px(40)
         left_w = w * 0.36
-        self.panel(m - self.px(16), self.px(24), left_w + self.px(32), h - self.px(48))
+        self.overlay.backdrop(m - self.px(16), self.px(24), left_w + self.px(32),
+                              h - self.px(48), BACKDROP)
         self.put("RESULTS", m, self.px(40), 30, DIM, bold=True)
         score = _number(screen.get("score"))
         grade = _text(screen.get("grade"))
@@ -609,7 +611,7 @@ class Hud:
         """The advised limb's height over the song, the dance's against the player's, the
         advised stretch shaded (the paper's Fig. 10-11)."""
         results = view.results
-        self.panel(x, y, w, h)
+        self.overlay.backdrop(x, y, w, h, BACKDROP)
         pad_l, pad_r, pad_t, pad_b = self.px(64), self.px(20), self.px(70), self.px(44)
         plot = (x + pad_l, y + pad_t, w - pad_l - pad_r, h - pad_t - pad_b)
         px0, py0, pw, ph = plot
@@ -741,7 +743,7 @@ class Hud:
         screen = view.screen
         w, h = self.width, self.height
         m = self.px(32)
-        self.panel(0, 0, w, h, (0.02, 0.03, 0.06, 0.9))
+        self.overlay.backdrop(0, 0, w, h, (0.02, 0.03, 0.06))
         page = screen.get("page")
         heading = "Are you sure?" if page == "confirm" else _text(screen.get("title"))
         self.put(heading or "Operator", m, m, 34, WHITE, bold=True, max_width=w - self.px(220))
