@@ -20,11 +20,15 @@ runs its vertex pipeline once per instance, some 15 us each, which is most of a 
 joints and bones a figure. Slot 22 of the joints array is the face (a visor on the front of
 the head, so the picture shows whether the character faces the player), slot 23 the middle of
 the head. Lighting is per vertex (one directional light, ambient, a rim), which keeps the
-per-pixel work on a software rasteriser to one write; limbs' far sides are culled.
+per-pixel work on a software rasteriser to one write; limbs' far sides are culled. Past that,
+llvmpipe's cost is mostly per small triangle, so ghosts away from the character are drawn in
+less detail and cast fewer shadow blobs; figures over the character (the arriving ghost, the
+avatar) keep its detail, their shells a little wider so they stay outside its surface.
 
-Order: opaque (stage, character, markers), then blended with depth writes off: the shadows
-(soft discs on the floor), the translucent figures farthest first (a figure's overlapping
-limbs blend over each other, as glass would), then the flashes' rings on top of everything.
+Order: the stage (one quad shaped per pixel, no depth: it is under everything), the opaque
+character and markers, then blended with depth writes off: the shadows (soft discs on the
+floor), the translucent figures farthest first (a figure's overlapping limbs blend over each
+other, as glass would), then the flashes' rings on top of everything.
 """
 
 from __future__ import annotations
@@ -453,6 +457,9 @@ class _Flashes:
 
 class Scene:
     """Draws a view's 3D part into the bound framebuffer (see the module docstring)."""
+
+    camera = staticmethod(camera)
+    project = staticmethod(project)
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
