@@ -37,6 +37,7 @@ RESULTS_S = 12.0
 NAME_LENGTH = 4
 NAME_TIMEOUT_S = 30.0
 NAME_ALPHABET = "ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789 "
+NO_NAME = "ANON"  # a name entered as spaces only (the store keeps no empty names)
 PRACTICE_OFFER_S = 10.0
 GAME_OVER_S = 10.0
 
@@ -378,7 +379,7 @@ class NameEntry(_Screen):
         return None
 
     def _save(self, cabinet: Cabinet, now_s: float) -> str:
-        name = self.text.strip() or "?"
+        name = self.text.strip() or NO_NAME
         cabinet.credits.add_high_score(cabinet.song.id, name, cabinet.result.score, now_s)
         cabinet.names.append(name)
         return "done"
