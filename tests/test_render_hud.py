@@ -327,3 +327,47 @@ def test_the_overlay_layers_backdrops_shapes_lines_then_text_whatever_the_order_
     assert tuple(pixels[55, 95]) == pytest.approx((255, 128, 128), abs=2)  # red over white
     assert tuple(pixels[30, 45]) == pytest.approx((0, 255, 0), abs=2)  # the disc over both
     assert tuple(pixels[20, 14]) == pytest.approx((0, 0, 255), abs=2)  # the text over all
+
+
+def shown(hud):
+    return [text for text, _, _ in hud.shown]
+
+
+@pytest.mark.parametrize("name, expected", [
+    ("select", ["CHOOSE A SONG", "First Steps", "Neon Shuffle", "Thunder Stomp",
+                "difficulty 2", "1:05", "♪ preview", "stages left 3", "30"]),
+    ("calibration", ["STAND IN THE T-POSE", "raise both arms to the sides and hold still",
+                     "head", "L hand", "R foot"]),
+    ("play", ["First Steps", "CloneMotion", "0:10 / 1:05", "SCORE", "100", "7", "COMBO",
+              "Perfect", "tracker not answering", "FREE PLAY"]),
+    ("results", ["96", "S", "moment by moment 100", "NEW HIGH SCORE  #1", "left hand",
+                 "right hand", "95", "left hand: height over the song", "the dance", "you"]),
+    ("name_entry", ["NEW HIGH SCORE", "ENTER YOUR NAME", "A"]),
+    ("game_over", ["GAME OVER", "continue?  10"]),
+    ("attract_logo", ["CloneMotion", "PRESS START", "FREE PLAY"]),
+    ("attract_how_to_play", ["HOW TO PLAY", "Perfect", "Good", "OK", "Miss"]),
+    ("attract_demo", ["DEMO", "SCORE"]),
+    ("attract_high_scores", ["HIGH SCORES", "first-steps", "no scores yet"]),
+    ("operator_menu", ["Operator menu", "Songs", "Judge strictness", "normal",
+                       "Leave the operator menu"]),
+    ("operator_tracker_test", ["Tracker test", "60.0 Hz", "right foot", "not seen", "0%"]),
+    ("operator_choice", ["Tracker source", "tracker.source", "auto", "synthetic"]),
+    ("operator_lines", ["Devices"]),
+    ("operator_pin", ["Operator PIN", "7"]),
+    ("operator_confirm", ["Are you sure?", "No", "Yes"]),
+    ("operator_sync", ["Sync calibration", "taps 0 of 24", "offset now 0 ms"]),
+])
+def test_each_screen_shows_what_its_description_says(hud, ctx, views, name, expected):
+    draw(hud, ctx, views[name])
+    missing = [text for text in expected if text not in shown(hud)]
+    assert not missing, (missing, shown(hud))
+
+
+def test_the_prompt_asks_for_a_coin_only_without_credits(hud, ctx, views):
+    logo = views["attract_logo"]
+    for credits, prompt in (("CREDITS 0  1/3", "INSERT COIN"), ("CREDIT 1", "PRESS START"),
+                            ("FREE PLAY", "PRESS START"), ("", "PRESS START")):
+        view = dataclasses.replace(logo, screen=MappingProxyType({**logo.screen,
+                                                                  "credits": credits}))
+        draw(hud, ctx, view)
+        assert prompt in shown(hud) and (credits in shown(hud) or not credits)

@@ -13,7 +13,8 @@ Layout: pixels, origin top left; every size is a 1280 x 720 design size times
 ``scale = min(width / 1280, height / 720)``, so the picture looks the same at 640 x 360 and
 1920 x 1080. Colours are straight-alpha RGBA 0..1. The player's left (markers, ghosts) is on the
 screen's left, as in a mirror. ``Hud.regions`` keeps where the last picture put its gauges and
-its curve (pixels), for the tests and for anything else that must point at them.
+its curve, and ``Hud.shown`` its strings (pixels), for the tests and for anything else that
+must point at them.
 
 Cost: one vertex upload and one draw call per picture; text from the cache's atlas (a string is
 rendered once while it stays in use); no GL object is made per frame.
@@ -143,6 +144,7 @@ class Hud:
         self.texts = TextCache(ctx, text_cache_size)
         self.overlay = Overlay(ctx, self.texts.atlas)
         self.regions: dict[str, tuple[float, float, float, float]] = {}
+        self.shown: list[tuple[str, float, float]] = []  # the last picture's strings, (x, y)
         self.curve_range: tuple[float, float, float, float] | None = None
         self.fallbacks = 0
         self.last_error: str | None = None
@@ -165,6 +167,7 @@ class Hud:
         self.texts.next_frame()
         self.overlay.begin(self.width, self.height)
         self.regions = {}
+        self.shown = []
         self.curve_range = None
         screen = view.screen if isinstance(view.screen, Mapping) else {}
         draw = self._screens.get(view.state, self._generic)
@@ -176,6 +179,7 @@ class Hud:
             self.last_error = f"{view.state}: {type(error).__name__}: {error}"
             self.overlay.begin(self.width, self.height)
             self.regions = {}
+            self.shown = []
             self._generic(view)
         if view.state != "operator":
             self._credits(screen)
@@ -219,6 +223,7 @@ class Hud:
         elif anchor == "baseline":
             y -= image.ascent_px
         self.overlay.text(image, x, y, (1.0, 1.0, 1.0, colour[3] * alpha))
+        self.shown.append((text, x, y))
         return image.width, image.height
 
     def paragraph(self, text: Any, x: float, y: float, size: float, width: float,
