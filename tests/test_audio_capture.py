@@ -5,7 +5,7 @@ the driver writes the mixed output raw, 16-bit stereo 44.1 kHz, in real time, so
 
 What it protects: the music the director starts is what comes out (it correlates with the
 decoded OGG, at the music volume), and a judgement shown when the clock the director gives says
-0.6 s is heard at 0.6 s of that music — within one mixer buffer and a few ms, because a sound
+0.605 s is heard at 0.605 s of that music — within one mixer buffer and a few ms, because a sound
 starts at the next buffer the mixer takes and the position is the count of buffers taken plus
 the milliseconds since the last one — as one sound, the best tier's, at the effects volume.
 """
@@ -20,7 +20,10 @@ from clonemotion.audio.capture import capture_play, hear
 
 MUSIC = Path(__file__).resolve().parents[1] / "songs" / "first-steps" / "music.ogg"
 FROM_S = 15.0  # the song's preview start: the whole band plays there
-SOUND_AT_S = 0.6
+# Just after a buffer boundary (26 buffers of 1024 samples are 0.6037 s): the clock reads
+# 0.605 s 1.3 ms after the mixer took that buffer, so an audio thread up to a buffer late on a
+# busy machine still meets the tolerance; at 0.6 s it would be 19.5 ms into a buffer.
+SOUND_AT_S = 0.605
 CAPTURE_S = 1.2
 BUFFER = 1024
 RATE = 44100

@@ -8,7 +8,9 @@ reading point) and each bin's phase is advanced by the frequency that bin really
 measured phase change between those frames), so a steady tone keeps its frequency and its
 phase runs on without breaks. Bins near a spectral peak take the peak's phase change
 ("identity phase locking", Laroche and Dolson 1999): the partials of one note stay in step, which
-keeps drums and notes from sounding hollow ("phasiness").
+keeps drums and notes from sounding hollow ("phasiness"). The peaks are found once for all
+channels (in their summed spectrum), so left and right keep their phase relation: the stereo
+image does not smear.
 
 Samples are ``(n, channels)`` floats at ``rate_hz``; the result has ``round(n / speed)`` frames.
 Everything is one array operation per step, no loop over frames.
@@ -65,6 +67,7 @@ def _vocode(spectrum: np.ndarray, speed: float) -> np.ndarray:
     # one more input frame at the end so every reading point has a frame after it
     padded = np.concatenate([spectrum, np.zeros_like(spectrum[..., :1])], axis=-1)
     magnitude = np.abs(padded)
+    summed = magnitude.sum(axis=0)  # the channels' peaks: one phase structure for all
     phase = np.angle(padded)
     expected = ((2.0 * np.pi * HOP / FFT_SIZE) * np.arange(bins))[:, None].astype(np.float32)
     reading = np.arange(0.0, frames, speed)
@@ -84,7 +87,7 @@ def _vocode(spectrum: np.ndarray, speed: float) -> np.ndarray:
             [np.zeros_like(total[..., :1]), total[..., :-1]], axis=-1)
         carried = np.mod(carried + total[..., -1], 2.0 * np.pi)  # kept small: exact in float
         # identity phase locking: a bin keeps its phase relative to its peak in the frame read
-        nearest = _nearest_peak(magnitude[..., before])
+        nearest = _nearest_peak(summed[:, before])[None]
         locked = (np.take_along_axis(running, nearest, axis=-2) + read
                   - np.take_along_axis(read, nearest, axis=-2))
         locked = np.mod(locked, 2.0 * np.pi).astype(np.float32)
