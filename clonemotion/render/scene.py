@@ -343,6 +343,7 @@ class _Figures:
         self.vertex_arrays = (self.spheres, self.markers, self.bones, self.coarse_spheres,
                               self.coarse_bones, self.shadows)
         self._alpha = np.ones(SLOTS, dtype=np.float32)
+        self._style: tuple | None = None
 
     def _mesh(self, program: moderngl.Program, name: str,
               mesh: tuple[np.ndarray, np.ndarray], rows: np.ndarray) -> moderngl.VertexArray:
@@ -357,6 +358,7 @@ class _Figures:
                                      index_buffer=ibo)
 
     def frame(self, view_projection: bytes, eye: np.ndarray) -> None:
+        """The camera (set when the picture's size changes: the programs keep it)."""
         for program in (*self.programs, self.shadow):
             program["u_view_projection"].write(view_projection)
         for program in self.programs:
@@ -378,6 +380,10 @@ class _Figures:
 
     def style(self, tint: tuple[float, float, float, float], tint_mix: float,
               radius_scale: float = 1.0, emissive: float = 0.0) -> None:
+        style = (tuple(tint), tint_mix, radius_scale, emissive)
+        if style == self._style:
+            return
+        self._style = style
         for program in self.programs:
             program["u_tint"].value = tint
             program["u_tint_mix"].value = tint_mix
@@ -426,7 +432,12 @@ class _Flashes:
                             *(f"in_{f}" for f in vertices.dtype.names))],
             index_buffer=self.indices)
 
-    def draw(self, flashes, view_projection: bytes, view: np.ndarray) -> None:
+    def camera(self, view_projection: bytes, view: np.ndarray) -> None:
+        self.program["u_view_projection"].write(view_projection)
+        self.program["u_camera_right"].value = tuple(float(v) for v in view[0, :3])
+        self.program["u_camera_up"].value = tuple(float(v) for v in view[1, :3])
+
+    def draw(self, flashes) -> None:
         if not flashes:
             return
         rows = np.zeros(len(flashes), dtype=self.ROW)
@@ -440,9 +451,6 @@ class _Flashes:
             self._grow(max(len(rows), 2 * self.capacity))
         _, vertices, _ = _expand("corner", QUAD, rows)
         self.buffer.write(vertices.tobytes())
-        self.program["u_view_projection"].write(view_projection)
-        self.program["u_camera_right"].value = tuple(float(v) for v in view[0, :3])
-        self.program["u_camera_up"].value = tuple(float(v) for v in view[1, :3])
         self.vertex_array.render(moderngl.TRIANGLES, vertices=6 * len(rows))
 
     def _release_buffers(self) -> None:
@@ -474,13 +482,18 @@ class Scene:
         self.stage_buffer = ctx.buffer(QUAD[0].tobytes())
         self.stage = ctx.vertex_array(self.stage_program, [(self.stage_buffer, "2f",
                                                             "in_corner")])
-        self._camera: tuple[int, int, np.ndarray, bytes] | None = None
+        self._camera: tuple[int, int] | None = None
 
-    def _view_projection(self, width: int, height: int) -> tuple[np.ndarray, bytes]:
-        if self._camera is None or self._camera[:2] != (width, height):
-            view, projection = camera(width, height)
-            self._camera = (width, height, view, _matrix(projection @ view))
-        return self._camera[2], self._camera[3]
+    def _use_camera(self, width: int, height: int) -> None:
+        """Give the programs the camera for this picture size, when it changed."""
+        if self._camera == (width, height):
+            return
+        view, projection = camera(width, height)
+        view_projection = _matrix(projection @ view)
+        self.figures.frame(view_projection, EYE_M)
+        self.flashes.camera(view_projection, view)
+        self.stage_program["u_view_projection"].write(view_projection)
+        self._camera = (width, height)
 
     def draw(self, view: FrameView, width: int, height: int) -> None:
         """Draw the view's figures (nothing on a screen that neither dances nor
@@ -489,9 +502,7 @@ class Scene:
             return
         ctx, figures = self.ctx, self.figures
         target = ctx.fbo
-        camera_view, view_projection = self._view_projection(width, height)
-        figures.frame(view_projection, EYE_M)
-        self.stage_program["u_view_projection"].write(view_projection)
+        self._use_camera(width, height)
         # The stage first, below everything: no depth needed (llvmpipe's cheapest pixels).
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE | moderngl.DEPTH_TEST)
         self.stage.render(moderngl.TRIANGLE_STRIP)
@@ -544,7 +555,7 @@ class Scene:
 
         if view.dance is not None and view.dance.flashes:
             ctx.disable(moderngl.DEPTH_TEST)
-            self.flashes.draw(view.dance.flashes, view_projection, camera_view)
+            self.flashes.draw(view.dance.flashes)
         target.depth_mask = True
         ctx.disable(moderngl.DEPTH_TEST)
 
