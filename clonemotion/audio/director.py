@@ -44,7 +44,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from clonemotion.audio.mixer import RATE_HZ, Mixer, open_mixer
+from clonemotion.audio.mixer import RATE_HZ, Mixer, doctor_lines, mixer_lines, open_mixer
 from clonemotion.audio.music import MusicPlayer
 from clonemotion.audio.sounds import JUDGEMENTS, SoundBank, judgement_sound
 from clonemotion.errors import CloneMotionError
@@ -216,7 +216,7 @@ class AudioDirector:
         this running game (the mixer, a failure, songs whose music does not play)."""
         config = self._settings()
         lines = doctor_lines(config, self.mixer) if config is not None else \
-            _mixer_lines(self.mixer)
+            mixer_lines(self.mixer)
         if self.mixer.available and self.player.failed:
             lines.append(f"audio: last song: {self.player.failed}")
         lines += [f"audio: {song}: {why}" for song, why in sorted(self._missing.items())]
@@ -400,35 +400,3 @@ class AudioDirector:
         if path is None:
             self._missing[song_id] = "no music file found"
         return path
-
-
-def _mixer_lines(mixer: Mixer) -> list[str]:
-    if not mixer.available:
-        return [f"audio: {mixer.problem}"]
-    driver = f", driver {mixer.driver}" if mixer.driver else ""
-    return [f"audio: sound works: {mixer.rate_hz} Hz 16-bit stereo, buffer "
-            f"{mixer.buffer_samples} samples ({1000 * mixer.buffer_s:.0f} ms){driver}"]
-
-
-def doctor_lines(config, mixer: Mixer | None = None) -> list[str]:
-    """The doctor's lines on the sound: the settings, and whether the mixer opens (with
-    ``mixer`` the one the game has open; without, one is opened and closed again — unless
-    pygame's mixer is already open, which is then left alone)."""
-    lines = [f"audio: music volume {config['audio.music_volume']:g}, effects volume "
-             f"{config['audio.effects_volume']:g}, buffer {config['audio.buffer_samples']} "
-             f"samples ({1000 * config['audio.buffer_samples'] / RATE_HZ:.0f} ms)"]
-    if mixer is not None:
-        return lines + _mixer_lines(mixer)
-    try:
-        import pygame
-        already = pygame.mixer.get_init() is not None
-    except ImportError:
-        already = False
-    if already:
-        return lines + ["audio: the mixer is open (the game's)"]
-    probe = open_mixer(config)
-    try:
-        return lines + _mixer_lines(probe)
-    finally:
-        probe.close()
-

@@ -109,3 +109,36 @@ def open_mixer(config) -> Mixer:
                                     f"doctor`'s audio outputs; {SYSTEM_CLOCK}")
     return Mixer(True, None, buffer, float(config["audio.music_volume"]),
                  float(config["audio.effects_volume"]), driver=driver, _open=True)
+
+
+def mixer_lines(mixer: Mixer) -> list[str]:
+    """One line: whether the sound works, in what format, or why not."""
+    if not mixer.available:
+        return [f"audio: {mixer.problem}"]
+    driver = f", driver {mixer.driver}" if mixer.driver else ""
+    return [f"audio: sound works: {mixer.rate_hz} Hz 16-bit stereo, buffer "
+            f"{mixer.buffer_samples} samples ({1000 * mixer.buffer_s:.0f} ms){driver}"]
+
+
+def doctor_lines(config, mixer: Mixer | None = None) -> list[str]:
+    """The doctor's lines on the sound: the settings, and whether the mixer opens (with
+    ``mixer`` the one the game has open; without, one is opened and closed again — unless
+    pygame's mixer is already open, which is then left alone)."""
+    lines = [f"audio: music volume {config['audio.music_volume']:g}, effects volume "
+             f"{config['audio.effects_volume']:g}, buffer {config['audio.buffer_samples']} "
+             f"samples ({1000 * config['audio.buffer_samples'] / RATE_HZ:.0f} ms)"]
+    if mixer is not None:
+        return lines + mixer_lines(mixer)
+    try:
+        import pygame
+        already = pygame.mixer.get_init() is not None
+    except ImportError:
+        already = False
+    if already:
+        return lines + ["audio: the mixer is open (the game's)"]
+    probe = open_mixer(config)
+    try:
+        return lines + mixer_lines(probe)
+    finally:
+        probe.close()
+
