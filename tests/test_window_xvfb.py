@@ -102,3 +102,15 @@ def test_a_scripted_game_in_a_window_shows_the_character_and_the_ghosts(tmp_path
         # it is right of the character by its offset
         shift = project(joints[trunk], WIDTH, HEIGHT)[:, 0].mean() - middle.mean()
         assert shift > 0
+
+
+def test_with_no_screen_play_says_so_instead_of_drawing_where_nobody_sees(tmp_path):
+    config = venue(tmp_path)
+    environment = {key: value for key, value in os.environ.items()
+                   if key not in ("DISPLAY", "WAYLAND_DISPLAY", "SDL_VIDEODRIVER")}
+    environment["SDL_AUDIODRIVER"] = "dummy"
+    done = subprocess.run([sys.executable, "-m", "clonemotion", "--config", str(config),
+                           "play"], env=environment, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 1
+    assert "no screen to open the game's window on" in done.stderr
+    assert "Traceback" not in done.stderr

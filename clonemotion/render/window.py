@@ -7,6 +7,7 @@ window without vsync and says so in :attr:`Window.notes`, rather than no window 
 
 from __future__ import annotations
 
+import os
 import warnings
 from typing import Any
 
@@ -17,6 +18,8 @@ from clonemotion.errors import DisplayError
 from clonemotion.render.gl import window_context
 
 TITLE = "CloneMotion"
+# SDL's drivers that show nothing: it falls back on them when there is no screen.
+HIDDEN_DRIVERS = ("offscreen", "dummy")
 
 
 def _pygame():
@@ -38,6 +41,13 @@ class Window:
             raise DisplayError(f"no display to open the game's window on ({error}): run it on "
                                "the cabinet's screen (DISPLAY set), or offscreen with "
                                "`clonemotion replay --frames`") from None
+        driver = pygame.display.get_driver()
+        if driver in HIDDEN_DRIVERS and os.environ.get("SDL_VIDEODRIVER") != driver:
+            pygame.display.quit()
+            raise DisplayError("no screen to open the game's window on (no DISPLAY or "
+                               "WAYLAND_DISPLAY; SDL would draw where nobody sees it): run it "
+                               "on the cabinet's screen, or offscreen with `clonemotion replay "
+                               "--frames`")
         screens = pygame.display.get_num_displays()
         if not 0 <= screen < screens:
             pygame.display.quit()
