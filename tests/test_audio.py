@@ -15,6 +15,7 @@ import math
 import os
 import subprocess
 import sys
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -605,18 +606,26 @@ def test_without_sound_the_attract_loop_tries_the_mixer_again_between_songs():
         tries.append(len(tries))
         return _working() if len(tries) == 2 else silent_mixer(config, "no sound device: x")
 
+    def at_once(work, *args):  # the worker thread, done by the next frame
+        done = Future()
+        done.set_result(work(*args))
+        return done
+
     player, sounds = RecordingPlayer(), RecordingSounds()
     audio = AudioDirector(silent_mixer(defaults(), "no sound device: x"), SONGS, defaults(),
-                          player=player, sounds=sounds, reopen=reopen)
+                          player=player, sounds=sounds, reopen=reopen, submit=at_once)
     timeline = [frame("attract", 0.0, screen="logo", sound=True, round=0),
                 frame("attract", 29.0, screen="how_to_play", sound=True, round=0),
                 frame("play", 30.0, dance(-1.0)),
                 frame("attract", 31.0, screen="logo", sound=True, round=0),
                 frame("attract", 61.0, dance(1.0), screen="demo", sound=True, round=0),
-                frame("attract", 62.0, screen="high_scores", sound=True, round=0)]
-    for view in timeline:
+                frame("attract", 62.0, screen="high_scores", sound=True, round=0),
+                frame("attract", 62.1, screen="high_scores", sound=True, round=0)]
+    for view in timeline[:-1]:
         audio.update(view, view.now_s)
     assert tries == [0, 1]  # at 31 s (still silent) and at 62 s: never in a song or the demo
+    assert not audio.mixer.available  # taken at the next frame, once the worker is done
+    audio.update(timeline[-1], 62.1)
     assert audio.mixer.available and audio.status() == ()
     assert ("use", True) in player.calls and "use" in sounds.played
 
@@ -629,9 +638,12 @@ def test_a_mixer_opened_again_plays_the_sounds(monkeypatch):
     try:
         for now in (0.0, 30.0):
             audio.update(frame("attract", now, screen="logo", sound=True, round=0), now)
+        audio._reopening.result(timeout=10)  # the worker thread's open
+        audio.update(frame("attract", 30.1, screen="logo", sound=True, round=0), 30.1)
         assert audio.mixer.available and audio.sounds.play("coin")
         assert pygame.mixer.Channel(INTERFACE_CHANNEL).get_busy()
     finally:
+        audio.close()
         audio.mixer.close()
 
 

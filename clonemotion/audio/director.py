@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -140,10 +141,14 @@ class AudioDirector:
 
     def __init__(self, mixer: Mixer, songs: SongMusic, config=None, *,
                  player: MusicPlayer | None = None, sounds: SoundBank | None = None,
-                 reopen: Callable[[Any], Mixer] | None = open_mixer) -> None:
+                 reopen: Callable[[Any], Mixer] | None = open_mixer,
+                 submit: Callable[..., Future] | None = None) -> None:
         self.mixer = mixer
         self._reopen = reopen
         self._next_reopen_s: float | None = None
+        self._reopening: Future | None = None
+        self._worker: ThreadPoolExecutor | None = None
+        self._submit = submit or self._in_background
         self.config = config
         self.player = player if player is not None else MusicPlayer(mixer)
         if sounds is None:
@@ -224,6 +229,18 @@ class AudioDirector:
 
     def close(self) -> None:
         self.player.close()
+        if self._worker is not None:
+            self._worker.shutdown(wait=True)  # a mixer being opened is closed with the rest
+            self._worker = None
+        if self._reopening is not None and self._reopening.done():
+            mixer = self._reopening.result()
+            if mixer is not self.mixer:
+                mixer.close()
+
+    def _in_background(self, work: Callable, *args: Any) -> Future:
+        if self._worker is None:
+            self._worker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mixer-open")
+        return self._worker.submit(work, *args)
 
     def _settings(self):
         return self.config() if callable(self.config) else self.config
@@ -258,8 +275,20 @@ class AudioDirector:
 
     def _try_reopen(self, view: FrameView, now_s: float) -> None:
         """Without sound, try to open the mixer again every :data:`REOPEN_EVERY_S` on the
-        attract loop's still screens (a device plugged in again, a mixer someone closed): never
-        during a song, and never where the time it takes would show."""
+        attract loop's still screens (a device plugged in again, a mixer someone closed),
+        never during a song. The try runs on a worker thread (SDL's probing of the sound
+        system takes a tenth of a second: frames would stutter); nothing touches the mixer
+        meanwhile, as everything is silent, and the new one is taken when it is ready."""
+        if self._reopening is not None:
+            if self._reopening.done():
+                job, self._reopening = self._reopening, None
+                mixer = job.result()
+                if mixer.available:
+                    self.mixer = mixer
+                    self.player.use(mixer)
+                    self.sounds.use(mixer)
+                    self._next_reopen_s = None
+            return
         if self.mixer.available or self._reopen is None:
             return
         if self._next_reopen_s is None:
@@ -269,12 +298,7 @@ class AudioDirector:
                 or view.dance is not None or self.player.playing:
             return
         self._next_reopen_s = now_s + REOPEN_EVERY_S
-        mixer = self._reopen(config)
-        if mixer.available:
-            self.mixer = mixer
-            self.player.use(mixer)
-            self.sounds.use(mixer)
-            self._next_reopen_s = None
+        self._reopening = self._submit(self._reopen, config)
 
     def _sync_click(self, view: FrameView) -> None:
         click = view.screen.get("click") if view.state == "operator" and \

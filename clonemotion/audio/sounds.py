@@ -14,6 +14,7 @@ thud. Samples are ``(n, 2)`` float32 in ``[-1, 1]`` at the mixer's rate (44.1 kH
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import cache
 
 import numpy as np
 import scipy.signal
@@ -155,10 +156,18 @@ _MAKERS: dict[str, Callable[[int], np.ndarray]] = {
 
 
 def synthesise(name: str, rate_hz: int = RATE_HZ) -> np.ndarray:
-    """The samples of one of :data:`SOUND_NAMES`: ``(n, 2)`` float32, peak :data:`PEAK`."""
+    """The samples of one of :data:`SOUND_NAMES`: ``(n, 2)`` float32, peak :data:`PEAK`
+    (read-only: made once per process, so a mixer opened again gets its sounds at once)."""
     if name not in _MAKERS:
         raise KeyError(f"no sound {name!r}; the sounds are {', '.join(SOUND_NAMES)}")
-    return _finish(_MAKERS[name](rate_hz), rate_hz)
+    return _made(name, int(rate_hz))
+
+
+@cache
+def _made(name: str, rate_hz: int) -> np.ndarray:
+    samples = _finish(_MAKERS[name](rate_hz), rate_hz)
+    samples.setflags(write=False)
+    return samples
 
 
 def to_int16(samples: np.ndarray) -> np.ndarray:
