@@ -171,9 +171,12 @@ def load_png(path: Path) -> np.ndarray:
         height, width, 4).copy()
 
 
-def bench(width: int = 1280, height: int = 720, frames: int = 300) -> dict[str, float]:
-    """Median milliseconds of one HUD picture per screen (drawn and finished: on llvmpipe the
-    GPU's work is the CPU's), over ``frames`` pictures after a few to fill the text cache."""
+def bench(width: int = 1280, height: int = 720,
+          frames: int = 300) -> dict[str, tuple[float, float]]:
+    """Per screen, the median milliseconds of one HUD picture drawn and finished, of the wall
+    clock and of this process's CPU time (on llvmpipe the GPU's work is this process's threads:
+    the CPU time is what a busy machine does not inflate), over ``frames`` pictures after a few
+    to fill the text cache."""
     import tempfile
     import time
 
@@ -195,11 +198,12 @@ def bench(width: int = 1280, height: int = 720, frames: int = 300) -> dict[str, 
         for _ in range(frames):
             fbo.clear(*BACKGROUND, 1.0)
             ctx.finish()
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             hud.draw(view, width, height)
             ctx.finish()
-            times.append(time.perf_counter() - start)
-        medians[name] = float(np.median(times) * 1000.0)
+            times.append((time.perf_counter() - start, time.process_time() - cpu))
+        wall, cpu = np.median(times, axis=0) * 1000.0
+        medians[name] = (float(wall), float(cpu))
     hud.release()
     ctx.release()
     return medians
@@ -213,8 +217,9 @@ def main() -> None:
     parser.add_argument("--bench", action="store_true",
                         help="time the HUD of every screen at 1280 x 720 instead")
     if parser.parse_args().bench:
-        for name, ms in bench().items():
-            print(f"{name:24s} {ms:6.2f} ms")
+        print(f"{'screen':24s} {'wall':>9s} {'cpu':>9s}")
+        for name, (wall, cpu) in bench().items():
+            print(f"{name:24s} {wall:6.2f} ms {cpu:6.2f} ms")
         return
     IMAGES.mkdir(exist_ok=True)
     with tempfile.TemporaryDirectory() as folder:
