@@ -10,7 +10,8 @@ that
 
 A SIGKILL stops the process at any instruction, between a coin and its credit included; it
 does not cut the disk's power (the page cache survives), which ``synchronous=FULL`` is there
-for. ``tests/test_game_credits.py`` runs 50 kills; run more here:
+for. :func:`kill_at_random` is the killing itself, shared with ``scripts/crash_safety.py``
+(every file the cabinet writes). ``tests/test_game_credits.py`` runs 50 kills; run more here:
 
     .venv/bin/python scripts/power_cut.py --kills 200 --seed 7
 """
@@ -66,33 +67,77 @@ def child(path: Path, seed: int) -> None:
             print(f"game {game.game_id}", flush=True)
 
 
-def soak(folder: Path, kills: int, seed: int, *, max_delay_s: float = 0.04) -> dict:
-    """Kill the child ``kills`` times; returns what was checked (``problems`` empty if ok)."""
-    path = Path(folder) / "cabinet.sqlite"
+class Writer:
+    """A writer process under test, as :func:`kill_at_random` needs it: its stdout lines, its
+    pid, and what it wrote before it died. This one is ``python THIS_SCRIPT --child``."""
+
+    def __init__(self, argv: list[str]) -> None:
+        self.process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                        text=True)
+
+    def readline(self) -> str:
+        return self.process.stdout.readline()
+
+    def kill(self) -> None:
+        self.process.send_signal(signal.SIGKILL)
+
+    def rest(self) -> str:
+        """Everything it printed after what was read, once it is dead; raises if it ended by
+        itself rather than by the kill."""
+        output, errors = self.process.communicate()
+        if self.process.returncode != -signal.SIGKILL:
+            raise RuntimeError(f"the child ended by itself ({self.process.returncode}): "
+                               f"{errors}")
+        return output
+
+    def startup_failed(self) -> str:
+        self.process.kill()
+        return self.process.stderr.read()
+
+
+def kill_at_random(start, kills: int, seed: int, *, max_delay_s: float = 0.04,
+                   on_run=None) -> list[list[str]]:
+    """Start a writer ``kills`` times (``start(kill)`` gives a :class:`Writer`-like object that
+    prints ``ready`` and then one flushed line per committed write), SIGKILL it at a random
+    moment — one run in ten while it starts up and opens its files, the others up to
+    ``max_delay_s`` after ``ready`` — and return each run's complete lines (a line cut off by
+    the kill is not one: that write's call had not returned). ``on_run(kill, lines)`` is
+    called after each run, before the next starts (to check the files the kill left)."""
     rng = random.Random(seed)
-    coins: set[int] = set()
-    games: set[int] = set()
+    runs = []
     for kill in range(kills):
-        process = subprocess.Popen([sys.executable, __file__, "--child", str(path),
-                                    "--seed", str(seed * 1_000_003 + kill)],
-                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        writer = start(kill)
+        lines = []
         if kill % 10 == 9:  # now and then while it starts up and opens the database
             time.sleep(rng.uniform(0.0, 0.15))
         else:
-            ready = process.stdout.readline()
+            ready = writer.readline()
             if ready != "ready\n":
-                process.kill()
                 raise RuntimeError(f"the child did not start: {ready!r} "
-                                   f"{process.stderr.read()}")
+                                   f"{writer.startup_failed()}")
             time.sleep(rng.uniform(0.0, max_delay_s))
-        process.send_signal(signal.SIGKILL)
-        output, errors = process.communicate()
-        if process.returncode != -signal.SIGKILL:
-            raise RuntimeError(f"the child ended by itself ({process.returncode}): {errors}")
-        for line in output.splitlines(keepends=True):
-            if not line.endswith("\n"):
-                continue  # cut off mid-line: that call's line is not complete
-            kind, _, number = line.strip().partition(" ")
+        writer.kill()
+        output = writer.rest()
+        lines += [line[:-1] for line in output.splitlines(keepends=True) if line.endswith("\n")]
+        runs.append([line for line in lines if line != "ready"])
+        if on_run is not None:
+            on_run(kill, runs[-1])
+    return runs
+
+
+def soak(folder: Path, kills: int, seed: int, *, max_delay_s: float = 0.04) -> dict:
+    """Kill the child ``kills`` times; returns what was checked (``problems`` empty if ok)."""
+    path = Path(folder) / "cabinet.sqlite"
+    coins: set[int] = set()
+    games: set[int] = set()
+
+    def start(kill: int) -> Writer:
+        return Writer([sys.executable, __file__, "--child", str(path),
+                       "--seed", str(seed * 1_000_003 + kill)])
+
+    for lines in kill_at_random(start, kills, seed, max_delay_s=max_delay_s):
+        for line in lines:
+            kind, _, number = line.partition(" ")
             if kind == "coin":
                 coins.add(int(number))
             elif kind == "game":
