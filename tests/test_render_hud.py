@@ -288,20 +288,22 @@ def test_a_frame_makes_no_gl_object_and_release_frees_them_all(ctx, views):
     assert all(type(thing.mglo).__name__ == "InvalidObject" for thing in objects)
 
 
-# Reference pictures. A pixel may differ by up to 48 of 255 on a channel (antialiased glyph and
-# line edges move with the FreeType, SDL_ttf and Mesa versions), and at most 0.5% of the pixels
-# may differ more (about 1150 of 640 x 360: the edges of a few strings rasterised a
-# half-pixel apart). A real change to the HUD moves or recolours whole shapes: a bar a few
-# pixels longer, a string missing or another colour changes several thousand pixels by more.
+# Reference pictures. Differences of up to 16 of 255 on a channel are ignored: blending and the
+# soft edges' float arithmetic may round another way on another Mesa (a level or two over whole
+# panels). At most 40 pixels (0.02% of 640 x 360) may differ by more: text is rasterised by the
+# FreeType and SDL_ttf inside the pygame wheel, so glyphs are the same wherever the same pygame
+# is installed, and GL's rasterisation rules fix which pixels a shape covers. The smallest
+# change the HUD can make is bigger than that: one marker light turning red changes 121
+# pixels, the credit line missing 125, the score 100 -> 98 (its number and its gauge) 257, the
+# combo 7 -> 8 229, a status line missing 874.
 @pytest.mark.parametrize("name", ["play", "results"])
 def test_the_picture_matches_its_reference(hud, ctx, views, name):
     reference = load_png(IMAGES / f"hud_{name}.png").astype(int)
     pixels = draw(hud, ctx, views[name])
     assert pixels.shape == reference.shape
     difference = np.abs(pixels[..., :3] - reference[..., :3]).max(axis=-1)
-    assert (difference > 48).mean() <= 0.005, \
-        f"{(difference > 48).sum()} pixels differ; run tests/make_hud_images.py if meant"
-    assert difference.mean() < 2.0
+    assert (difference > 16).sum() <= 40, \
+        f"{(difference > 16).sum()} pixels differ; run tests/make_hud_images.py if meant"
 
 
 def test_the_overlay_layers_backdrops_shapes_lines_then_text_whatever_the_order_added(ctx, hud):
