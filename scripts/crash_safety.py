@@ -346,7 +346,7 @@ def soak(folder: Path, kills: int, seed: int, *, max_delay_s: float = 0.08,
 
     try:
         runs = POWER_CUT.kill_at_random(start, kills, seed, max_delay_s=max_delay_s,
-                                        on_run=each_run)
+                                        lines_before=8, on_run=each_run)
     finally:
         parent.stdin.close()
         parent.wait(timeout=30)

@@ -96,12 +96,13 @@ class Writer:
 
 
 def kill_at_random(start, kills: int, seed: int, *, max_delay_s: float = 0.04,
-                   on_run=None) -> list[list[str]]:
+                   lines_before: int = 0, on_run=None) -> list[list[str]]:
     """Start a writer ``kills`` times (``start(kill)`` gives a :class:`Writer`-like object that
     prints ``ready`` and then one flushed line per committed write), SIGKILL it at a random
     moment — one run in ten while it starts up and opens its files, the others up to
-    ``max_delay_s`` after ``ready`` — and return each run's complete lines (a line cut off by
-    the kill is not one: that write's call had not returned). ``on_run(kill, lines)`` is
+    ``max_delay_s`` after ``ready`` (and after up to ``lines_before`` lines, so that each run
+    writes something however slow the machine) — and return each run's complete lines (a line
+    cut off by the kill is not one: that write's call had not returned). ``on_run(kill, lines)`` is
     called after each run, before the next starts (to check the files the kill left)."""
     rng = random.Random(seed)
     runs = []
@@ -115,6 +116,7 @@ def kill_at_random(start, kills: int, seed: int, *, max_delay_s: float = 0.04,
             if ready != "ready\n":
                 raise RuntimeError(f"the child did not start: {ready!r} "
                                    f"{writer.startup_failed()}")
+            lines += [writer.readline()[:-1] for _ in range(rng.randint(0, lines_before))]
             time.sleep(rng.uniform(0.0, max_delay_s))
         writer.kill()
         output = writer.rest()

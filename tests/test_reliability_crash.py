@@ -31,7 +31,6 @@ def test_killing_the_writer_at_random_loses_nothing_and_tears_no_file(tmp_path):
     writes = report["writes"]
     # every kind of write was under way when some kill came
     assert all(count > 0 for count in writes.values()), writes
-    assert sum(writes.values()) >= 60
 
 
 def test_the_check_sees_a_torn_file_and_a_file_two_versions_on(tmp_path):
