@@ -10,14 +10,14 @@ Figures:
   runs in the background during a practice step's 2 s lead-in, so the goal is well under
   2000 ms for a practice section (they are 5-15 s). ``audio_stretch_speed_vs_real_time`` (x):
   10 s over that time.
-- ``audio_clock_lead_mean_ms`` and ``audio_clock_lead_worst_ms`` (ms): in SDL's disk-driver
-  capture (:mod:`clonemotion.audio.capture`), where a judgement sound started when the
-  music's clock read ``t`` really begins, minus ``t``, for four ``t`` spread over one buffer
-  (0.6 s plus 0, 1/4, 1/2, 3/4 of a 1024-sample buffer). A sound starts at the next buffer the
-  mixer takes, and the clock counts the buffers taken plus the milliseconds since the last, so
-  this lies between minus one buffer (23.2 ms) and 0, about minus half a buffer on average;
-  the device's own output latency comes on top (the ``plays.offset_ms`` setting). Real time:
-  1.2 s of audio each.
+- ``audio_clock_to_sound_mean_ms`` and ``audio_clock_to_sound_worst_ms`` (ms): in SDL's
+  disk-driver capture (:mod:`clonemotion.audio.capture`), where a judgement sound started when
+  the music's clock read ``t`` really begins, minus ``t``, for four ``t`` spread over one
+  buffer (0.6 s plus 0, 1/4, 1/2, 3/4 of a 1024-sample buffer). The clock is the start of the
+  buffer going out plus the milliseconds since, and a sound starts with the next buffer the
+  mixer takes, so this lies between 0 and one buffer (23.2 ms), half a buffer on average: the
+  most a sound bite lags the picture; the device's own output latency comes on top (the
+  ``plays.offset_ms`` setting). Real time: 1.2 s of audio each.
 - ``audio_director_update_us`` (µs): the median of :meth:`~clonemotion.audio.AudioDirector.
   update` over 2000 frames of a play with a key posture's flashes every half second (the
   mixer calls recorded, not made): the director's own share of a display frame.
@@ -83,13 +83,13 @@ def run(corpus: Path | None = None) -> list[Figure]:
     stretch_s = best_time_s(lambda: time_stretch(section, 0.5, rate), repeats=3)
     figures = [Figure("audio_stretch_10s_half_speed", 1000.0 * stretch_s, "ms"),
                Figure("audio_stretch_speed_vs_real_time", 10.0 / stretch_s, "x")]
-    leads_ms = []
+    delays_ms = []
     for quarter in range(4):
         capture = capture_play(MUSIC, 15.0, 0.6 + quarter * 256 / 44100, 1.2, 1024)
         heard = hear(capture, MUSIC, 15.0)
-        leads_ms.append(1000.0 * (heard.sound_onset_s - capture.judged_at_s))
-    figures += [Figure("audio_clock_lead_mean_ms", statistics.mean(leads_ms), "ms"),
-                Figure("audio_clock_lead_worst_ms", min(leads_ms), "ms")]
+        delays_ms.append(1000.0 * (heard.sound_onset_s - capture.judged_at_s))
+    figures += [Figure("audio_clock_to_sound_mean_ms", statistics.mean(delays_ms), "ms"),
+                Figure("audio_clock_to_sound_worst_ms", max(delays_ms), "ms")]
     figures.append(Figure("audio_director_update_us", _director_update_us(), "us"))
     return figures
 

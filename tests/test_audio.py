@@ -188,15 +188,29 @@ def _working() -> Mixer:
     return Mixer(True, None, 1024, 0.8, 0.6)
 
 
+BUFFER_S = 1024 / RATE
+
+
+@needs_music
+def test_the_position_is_the_mixer_s_count_less_the_buffer_going_out():
+    player = MusicPlayer(_working(), ScriptedMusic([5, 23, 30, 1000]))
+    player.play(MUSIC, 15.0, now_s=0.0)
+    assert player.position_s(0.005) == 0.0  # before the first buffer is taken: nothing heard
+    assert player.position_s(0.006) == 0.0  # the first taken: its start goes out
+    assert player.position_s(0.013) == pytest.approx(0.030 - BUFFER_S)
+    assert player.position_s(0.99) == pytest.approx(1.0 - BUFFER_S)
+
+
 @needs_music
 def test_music_that_stops_before_its_end_is_a_failure_continued_from_where_it_was():
     music = ScriptedMusic([100, 250, -1])
     player = MusicPlayer(_working(), music)
     player.play(MUSIC, 15.0, now_s=0.0)
     assert music.calls[:2] == [("load", str(MUSIC)), ("play", {"start": 15.0, "fade_ms": 0})]
-    assert player.position_s(0.1) == 0.1
-    assert player.position_s(0.25) == 0.25
-    assert player.position_s(0.3) == pytest.approx(0.3)  # continued from 0.25 at 0.25
+    assert player.position_s(0.1) == pytest.approx(0.1 - BUFFER_S)
+    assert player.position_s(0.25) == pytest.approx(0.25 - BUFFER_S)
+    # continued from where it was at 0.25 s, on the host's clock
+    assert player.position_s(0.3) == pytest.approx(0.3 - BUFFER_S)
     assert player.failed.startswith("the music stopped at 0.2 s of 50.8 s")
     assert player.on_system_clock and player.playing
 
@@ -205,8 +219,8 @@ def test_music_that_stops_before_its_end_is_a_failure_continued_from_where_it_wa
 def test_music_that_plays_to_its_end_runs_on_for_the_tail_without_a_failure():
     player = MusicPlayer(_working(), ScriptedMusic([700, -1]))
     player.play(MUSIC, 65.0, now_s=0.0)  # the last 0.75 s of the file
-    assert player.position_s(0.7) == 0.7
-    assert player.position_s(0.9) == pytest.approx(0.9)
+    assert player.position_s(0.7) == pytest.approx(0.7 - BUFFER_S)
+    assert player.position_s(0.9) == pytest.approx(0.9 - BUFFER_S)
     assert player.failed is None and not player.playing  # over: the tail is the clock's
 
 
@@ -563,9 +577,10 @@ def test_the_sync_calibration_s_click_is_made_whole_on_the_page_s_beats():
                            taps=taps, beat=int((now - 12.0) // 0.5), index=0), now)
     assert sounds.played == ["track"]  # no menu sound on the taps
     track = sounds.tracks[0]
-    assert len(track) == round(2.0 * RATE) + round(36 * 0.5 * RATE)
+    lead = round(2.0 * RATE) - 512  # the first beat 2 s on, made half a 1024 buffer early
+    assert len(track) == lead + round(36 * 0.5 * RATE)
     loud = np.flatnonzero(np.abs(track[:, 0]) > 0.01)
-    assert 0 <= loud[0] - 2 * RATE < RATE // 1000  # the first beat (its 1 ms attack), 2 s on
+    assert 0 <= loud[0] - lead < RATE // 1000  # (within its 1 ms attack)
     beats = loud[np.concatenate([[True], np.diff(loud) > RATE // 10])]
     # a period apart, to the sample (the louder first-of-four click crosses the threshold a
     # sample sooner)

@@ -5,9 +5,9 @@ the driver writes the mixed output raw, 16-bit stereo 44.1 kHz, in real time, so
 
 What it protects: the music the director starts is what comes out (it correlates with the
 decoded OGG, at the music volume), and a judgement shown when the clock the director gives says
-0.605 s is heard at 0.605 s of that music — within one mixer buffer and a few ms, because a sound
-starts at the next buffer the mixer takes and the position is the count of buffers taken plus
-the milliseconds since the last one — as one sound, the best tier's, at the effects volume.
+0.605 s is heard from 0.605 s of that music to one mixer buffer later (and a few ms), because a
+sound starts with the next buffer the mixer takes and the clock is the start of the buffer
+going out plus the milliseconds since — as one sound, the best tier's, at the effects volume.
 """
 
 from __future__ import annotations
@@ -20,14 +20,15 @@ from clonemotion.audio.capture import capture_play, hear
 
 MUSIC = Path(__file__).resolve().parents[1] / "songs" / "first-steps" / "music.ogg"
 FROM_S = 15.0  # the song's preview start: the whole band plays there
-# Just after a buffer boundary (26 buffers of 1024 samples are 0.6037 s): the clock reads
-# 0.605 s 1.3 ms after the mixer took that buffer, so an audio thread up to a buffer late on a
-# busy machine still meets the tolerance; at 0.6 s it would be 19.5 ms into a buffer.
+# The clock reads 0.605 s 1.1 ms after the mixer took a buffer (27 buffers of 1024 samples
+# are 0.6269 s of mixed music, one of them going out): the sound is heard 22 ms on, at the next
+# buffer; if that buffer's callback was late (a busy machine), it goes into that very buffer,
+# 1.1 ms before. Later in a buffer, a late callback would put it a whole buffer early.
 SOUND_AT_S = 0.605
 CAPTURE_S = 1.2
 BUFFER = 1024
 RATE = 44100
-SLACK_S = 0.008  # beyond the one buffer: the host's polling and a loaded machine's lateness
+SLACK_S = 0.008  # either side: the clock's whole milliseconds and a late audio callback
 
 
 @pytest.mark.skipif(not MUSIC.is_file(), reason="the bundled song is absent")
@@ -46,7 +47,7 @@ def test_the_music_and_a_judgement_sound_are_heard_at_the_clock_s_time():
     assert 0.55 < heard.sound_gain < 0.65  # the effects volume, 0.6
     assert heard.left_over < 0.01  # one sound for the key: the Perfect, not the Good too
     buffer_s = BUFFER / RATE
-    assert capture.judged_at_s - buffer_s - SLACK_S <= heard.sound_onset_s \
-        <= capture.judged_at_s + SLACK_S, (
+    assert capture.judged_at_s - SLACK_S <= heard.sound_onset_s \
+        <= capture.judged_at_s + buffer_s + SLACK_S, (
             f"the judgement shown at {capture.judged_at_s:.4f} s of music is heard at "
             f"{heard.sound_onset_s:.4f} s")

@@ -19,9 +19,10 @@ drives the mixer:
 - the operator's sync calibration's click (``screen["click"]``: beats on the game's clock):
   made whole when the page shows it, silence up to its first beat then a click per beat
   (:func:`clonemotion.songs.synth.click_track`), and started at once, so its beats are exactly
-  a period apart; it is heard from the first buffer the mixer takes after that (within one
-  buffer, 23 ms at 1024 samples: set a smaller buffer for a finer calibration). No menu sound
-  plays on that page's taps.
+  a period apart; it is heard from the next buffer the mixer takes, so it is made half a
+  buffer early and its beats are heard within half a buffer of their times (12 ms at 1024
+  samples: set a smaller buffer for a finer calibration). No menu sound plays on that page's
+  taps.
 
 **The clock**: :meth:`AudioDirector.clock_position_s` is what the host gives
 :class:`~clonemotion.game.clock.MusicClock` as the audio position during a dance: seconds of
@@ -313,7 +314,9 @@ class AudioDirector:
         if key is None:
             return
         first_beat_s, period_s, beats = key
-        lead_s = first_beat_s - view.now_s  # the page's times are the game's, as the view's
+        # the page's times are the game's, as the view's; a sound starts at the next buffer
+        # the mixer takes, half a buffer later on average: the click is made that much earlier
+        lead_s = first_beat_s - view.now_s - 0.5 * self.mixer.buffer_s
         skipped = max(0, math.ceil(-lead_s / period_s - 1e-9))  # beats already gone
         lead_s += skipped * period_s
         clicks = click_track(60.0 / period_s, (beats - skipped) * period_s, RATE_HZ)

@@ -4,16 +4,19 @@
 counted from ``from_s`` and in the time-stretched section's own seconds at a speed other than
 1: the *audio position* of :mod:`clonemotion.game.clock` (music time is then
 ``from_s + speed * position``, less the latency offset). It comes from
-``pygame.mixer.music.get_pos``: pygame counts the bytes SDL_mixer hands the device (a post-mix
-callback, once per mixer buffer) and adds the milliseconds of ``SDL_GetTicks`` since the last
-buffer. So it is in whole milliseconds, moves by a buffer's worth when the device takes one
-(23 ms at 1024 samples) and runs on smoothly in between, and it is ahead of what is heard by
-the device's own latency (about a buffer, plus the driver's: the ``plays.offset_ms`` setting
-covers it). That is exact enough: the tests check against SDL's disk capture that a sound
-started at a position is heard there within a buffer and a few ms. The alternative, a
-``Channel`` playing the decoded song, has no position in pygame at all (only ``get_busy``);
-counting its samples would mean queueing chunks and noting each one taken, which steps by a
-chunk (50 ms or more, or gaps when a frame is late): coarser, and fragile.
+``pygame.mixer.music.get_pos``: pygame counts the bytes SDL_mixer has mixed for the device (a
+post-mix callback, once per mixer buffer) and adds the milliseconds of ``SDL_GetTicks`` since
+the last buffer. That count includes the buffer just mixed, which the device only starts to
+play then: so the position is ``get_pos`` less one buffer (never below 0), the start of the
+buffer going out — what is heard now, but for the device's own latency (the
+``plays.offset_ms`` setting). It is in whole milliseconds, steps when the device takes a buffer
+(23 ms at 1024 samples) and runs on smoothly in between, and it starts from 0 without a jump
+(the raw count leaps a whole buffer at the first one). That is exact enough: the tests check
+against SDL's disk capture that a sound started at a position is heard from there to one
+buffer later (it starts with the next buffer the mixer takes). The alternative, a ``Channel``
+playing the decoded song, has no position in pygame at all (only ``get_busy``); counting its
+samples would mean queueing chunks and noting each one taken, which steps by a chunk (50 ms
+or more, or gaps when a frame is late): coarser, and fragile.
 
 **Time-stretch**: at ``speed`` other than 1 (practice) the section alone is decoded (libsndfile,
 resampled to the mixer's rate if the file's differs), stretched by
@@ -227,7 +230,8 @@ class MusicPlayer:
                 self._pygame_failed(error, now_s)
             else:
                 if position_ms >= 0:
-                    self._last_s, self._last_now_s = position_ms / 1000.0, now_s
+                    heard_s = max(0.0, position_ms / 1000.0 - self.mixer.buffer_s)
+                    self._last_s, self._last_now_s = heard_s, now_s
                     return self._last_s
                 if self._last_s + (now_s - self._last_now_s) < self.length_s - END_SLACK_S:
                     self._fail(f"the music stopped at {self._last_s:.1f} s of "
