@@ -117,7 +117,7 @@ def test_a_long_run_of_new_strings_reuses_one_atlas_and_keeps_the_current_pictur
         # Every string of this picture still owns its place: none was evicted, and no two of
         # them overlap in the atlas (one emptied under the others would).
         assert all((text, 16, (255, 255, 255), False) in cache for text in texts)
-        boxes = [(i.page, round(i.u0 * 128), round(i.v0 * 64), i.width, i.height)
+        boxes = [(i.page, round(i.u0 * 128), round(i.v0 * 64), i.ink_w, i.ink_h)
                  for i in images]
         for a, box in enumerate(boxes):
             for other in boxes[a + 1:]:
@@ -194,3 +194,16 @@ def test_an_unreadable_font_names_the_file(tmp_path):
     fonts = Fonts(tmp_path)
     with pytest.raises(DisplayError, match=rf"{REGULAR_FONT}.*cannot be read"):
         fonts.font(20)
+
+
+def test_only_a_strings_ink_is_kept_and_drawn_where_the_box_puts_it(ctx, fonts):
+    cache = TextCache(ctx, fonts=fonts)
+    padded = cache.image("   -   ", 30)
+    assert padded.ink_w < padded.width / 3 and padded.ink_h < padded.height / 3
+    assert padded.left > 0 and padded.top > 0
+    pixels, image = draw_text(ctx, cache, "   -   ", 30, (255, 255, 255), x=20, y=30)
+    rows, columns = np.nonzero(pixels.max(axis=2) > 40)
+    assert columns.min() >= 20 + image.left and columns.max() < 20 + image.left + image.ink_w
+    assert rows.min() >= 30 + image.top and rows.max() < 30 + image.top + image.ink_h
+    assert cache.image(" ", 30).ink_w == 1  # a space is one transparent pixel
+    cache.release()

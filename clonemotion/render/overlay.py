@@ -145,9 +145,9 @@ class Overlay:
 
     def text(self, image: TextImage, x: float, y: float,
              colour: Colour = (1.0, 1.0, 1.0, 1.0)) -> None:
-        """A string's image (from the atlas) with its top left at ``(x, y)``, put on whole
-        pixels, its colour times ``colour`` (the alpha fades it). Where the image is in the
-        atlas is read at :meth:`flush`."""
+        """A string's image (from the atlas) with its box's top left at ``(x, y)``, put on
+        whole pixels, its colour times ``colour`` (the alpha fades it). Where the image is in
+        the atlas is read at :meth:`flush`."""
         if colour[3] > 0:
             self._texts.append((round(x), round(y), image, colour))
 
@@ -228,8 +228,9 @@ class Overlay:
                             else self._soft[0]))
         if self._texts and self.atlas is not None:
             # The images are read now: the cache may have moved one since it was added.
-            quads = np.array([(x, y, x + image.width, y + image.height, image.u0, image.v0,
-                               image.u1, image.v1, image.page, *colour)
+            quads = np.array([(x + image.left, y + image.top, x + image.left + image.ink_w,
+                               y + image.top + image.ink_h, image.u0, image.v0, image.u1,
+                               image.v1, image.page, *colour)
                               for x, y, image, colour in self._texts], dtype=np.float32)
             vertices = np.empty((len(quads), 6, 9), dtype=np.float32)
             vertices[:, :, 0] = quads[:, _X]

@@ -55,10 +55,12 @@ MAX_SIZE_PX = 400
 
 @dataclass(slots=True)
 class TextImage:
-    """A rendered string: ``width`` x ``height`` pixels at ``(u0, v0)``..``(u1, v1)`` of the
-    atlas's ``page``; ``ascent_px`` from its top edge down to the baseline. The cache moves an
-    image (changing these in place) when it must empty the page it is on while a picture that
-    shows it is being made, so the overlay reads them when it draws."""
+    """A rendered string: its box is ``width`` x ``height`` pixels (the advance and the line),
+    ``ascent_px`` from its top edge down to the baseline; only its ink, ``ink_w`` x ``ink_h``
+    pixels from ``(left, top)`` of the box, is kept, at ``(u0, v0)``..``(u1, v1)`` of the atlas's
+    ``page`` (a quad over the empty rest of the box would cost llvmpipe its pixels). The cache
+    moves an image (changing these in place) when it must empty the page it is on while a
+    picture that shows it is being made, so the overlay reads them when it draws."""
 
     page: int
     u0: float
@@ -68,6 +70,10 @@ class TextImage:
     width: int
     height: int
     ascent_px: int
+    left: int = 0
+    top: int = 0
+    ink_w: int = 0
+    ink_h: int = 0
 
 
 class _Page:
@@ -192,18 +198,18 @@ class TextCache:
 
     def _render(self, text: str, size_px: int, colour: tuple[int, int, int],
                 bold: bool) -> TextImage | None:
-        surface, ascent = self._surface(text, size_px, colour, bold)
-        width, height = surface.get_size()
-        where = self._place(width, height)
+        ink, box, ascent = self._surface(text, size_px, colour, bold)
+        where = self._place(*ink.get_size())
         if where is None:
             return None
-        image = TextImage(0, 0.0, 0.0, 0.0, 0.0, width, height, ascent)
-        self._store(image, surface, *where)
+        image = TextImage(0, 0.0, 0.0, 0.0, 0.0, box.width, box.height, ascent, box.x, box.y)
+        self._store(image, ink, *where)
         return image
 
     def _surface(self, text: str, size_px: int, colour: tuple[int, int, int],
-                 bold: bool) -> tuple[pygame.Surface, int]:
-        """The string drawn (32-bit with alpha, at most a page) and the font's ascent."""
+                 bold: bool) -> tuple[pygame.Surface, pygame.Rect, int]:
+        """The string's ink (32-bit with alpha, at most a page), its box (size, and where the
+        ink is in it) and the font's ascent."""
         font = self.fonts.font(size_px, bold)
         page_w, page_h = self.page_size
         if font.size(text)[0] > page_w:
@@ -213,19 +219,22 @@ class TextCache:
             surface = pygame.Surface((1, max(1, font.get_height())), pygame.SRCALPHA)
         if surface.get_bitsize() != 32 or not surface.get_flags() & pygame.SRCALPHA:
             surface = _with_alpha(surface)
-        if surface.get_height() > page_h:
-            surface = surface.subsurface((0, 0, surface.get_width(), page_h)).copy()
-        return surface, font.get_ascent()
-
-    def _store(self, image: TextImage, surface: pygame.Surface, page: int, x: int,
-               y: int) -> None:
-        """Write a string's pixels at ``(x, y)`` of a page and point its image there."""
-        page_w, page_h = self.page_size
         width, height = surface.get_size()
-        self.atlas.write(pygame.image.tobytes(surface, "RGBA"),
+        ink = surface.get_bounding_rect(min_alpha=1).clip(pygame.Rect(0, 0, width, page_h))
+        if ink.width < 1 or ink.height < 1:  # spaces: a transparent pixel
+            ink = pygame.Rect(0, 0, 1, 1)
+        box = pygame.Rect(ink.x, ink.y, width, height)  # x, y: where the ink starts
+        return surface.subsurface(ink).copy(), box, font.get_ascent()
+
+    def _store(self, image: TextImage, ink: pygame.Surface, page: int, x: int,
+               y: int) -> None:
+        """Write a string's ink at ``(x, y)`` of a page and point its image there."""
+        page_w, page_h = self.page_size
+        width, height = ink.get_size()
+        self.atlas.write(pygame.image.tobytes(ink, "RGBA"),
                          viewport=(x, y, page, width, height, 1))
         self._pages[page].used_frame = self.frame
-        image.page, image.width, image.height = page, width, height
+        image.page, image.ink_w, image.ink_h = page, width, height
         image.u0, image.v0 = x / page_w, y / page_h
         image.u1, image.v1 = (x + width) / page_w, (y + height) / page_h
 
@@ -256,8 +265,8 @@ class TextCache:
                 self.evictions += 1
         page.keys.clear()
         page.shelves.clear()
-        for key in sorted(keep, key=lambda k: -self._images[k].height):  # tall first: packs
-            surface, _ = self._surface(*key)
+        for key in sorted(keep, key=lambda k: -self._images[k].ink_h):  # tall first: packs
+            surface, _, _ = self._surface(*key)
             spot = page.place(*surface.get_size(), page_w, page_h)
             if spot is None:  # packed in another order they may not all fit again
                 del self._images[key], self._used[key]
