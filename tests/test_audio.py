@@ -481,6 +481,15 @@ def test_practice_prepares_its_stretched_section_in_the_lead_in_and_each_step_re
                                                     27.0)]
 
 
+def test_the_same_stretch_begun_again_restarts_its_music():
+    audio, player, _ = director()
+    full = dict(start_s=20.0, end_s=30.0, speed=1.0)
+    for now, music_t in ((0.0, 18.0), (2.0, 20.0), (13.0, 31.0), (13.1, 18.0), (15.1, 20.0)):
+        audio.update(frame("practice", now, dance(music_t, **full)), now)
+    assert player.calls == [("play", "first-steps", 20.0, 1.0, None, 0, 2.0), ("fade_out", 250),
+                            ("play", "first-steps", 20.0, 1.0, None, 0, 15.1)]
+
+
 def test_one_judgement_sound_per_key_posture_the_best_of_its_marks():
     audio, _, sounds = director()
     audio.update(frame("play", 0.0, dance(5.0)), 0.0)

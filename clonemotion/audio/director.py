@@ -62,6 +62,7 @@ PREVIEW_REST_S = 1.0  # silence between the end of a preview and its next round
 DANCE_FADE_OUT_MS = 250  # the music's end when a dance is left (no click)
 SECTION_MARGIN_S = 0.5  # practice: music stretched past the stretch's tail, in music seconds
 REOPEN_EVERY_S = 30.0  # without sound: how often the attract loop tries the mixer again
+RESTART_S = 0.5  # a dance's time going back this much: the same stretch begun again
 SAME_FLASH_S = 1e-3  # two flashes made this close in music time belong to one key posture
 _CREDITS = re.compile(r"CREDITS? (\d+)(?:\s+(\d+)/\d+)?")
 _GAME_STARTS = {("attract", "calibration"), ("game_over", "select")}
@@ -126,6 +127,7 @@ class _DanceMusic:
         self.from_s = from_s
         self.until_s = None if speed == 1.0 else end_s + TAIL_S + SECTION_MARGIN_S
         self.starts_now_s = starts_now_s
+        self.music_t_s = -math.inf  # the dance's time at the last frame
         self.wanted = audible  # whether it should be heard (the attract setting)
         self.audible = audible and path is not None
         self.started = False
@@ -356,7 +358,9 @@ class AudioDirector:
         key = None if dance is None else (view.state, dance.song_id, dance.start_s,
                                           dance.end_s, dance.speed)
         current = self._dance
-        if current is not None and current.key != key:
+        restarted = current is not None and dance is not None and \
+            dance.music_t_s < current.music_t_s - RESTART_S  # the same stretch again
+        if current is not None and (current.key != key or restarted):
             if current.started and current.audible:
                 self.player.fade_out(DANCE_FADE_OUT_MS)
             self._dance = current = None
@@ -368,6 +372,7 @@ class AudioDirector:
             self._flashes_seen = [self._made_at(mark, dance) for mark in dance.flashes]
         else:
             self._judge(dance, audible)
+        current.music_t_s = dance.music_t_s
         if not current.started and now_s >= current.starts_now_s:
             current.started = True
             if current.audible:
