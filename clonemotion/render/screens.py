@@ -16,8 +16,10 @@ screen's left, as in a mirror. ``Hud.regions`` keeps where the last picture put 
 its curve, and ``Hud.shown`` its strings (pixels), for the tests and for anything else that
 must point at them.
 
-Cost: one vertex upload and one draw call per picture; text from the cache's atlas (a string is
-rendered once while it stays in use); no GL object is made per frame.
+Cost: three or four draw calls per picture (see :mod:`clonemotion.render.overlay`); text from
+the cache's atlas (a string is rendered once while it stays in use); no GL object is made per
+frame. The play HUD at 1280 x 720 takes about 1.1 ms on llvmpipe (``tests/make_hud_images.py
+--bench``); the 2D screens' big panels are opaque backdrops, the cheapest pixels there are.
 """
 
 from __future__ import annotations
