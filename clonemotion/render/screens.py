@@ -571,7 +571,11 @@ class Hud:
         left_w = w * 0.36
         self.overlay.backdrop(m - self.px(16), self.px(24), left_w + self.px(32),
                               h - self.px(48), BACKDROP)
-        self.put("RESULTS", m, self.px(40), 30, DIM, bold=True)
+        width, _ = self.put("RESULTS", m, self.px(40), 30, DIM, bold=True)
+        song = _text(screen.get("song_title"))  # when the screen names its song
+        if song:
+            self.put(song, m + width + self.px(16), self.px(48), 20, WHITE,
+                     max_width=left_w - width - self.px(16))
         score = _number(screen.get("score"))
         grade = _text(screen.get("grade"))
         y = self.px(78)
