@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from benchmarks import (
+    audio,
     body,
     bvh_fk,
     camera_calibration,
@@ -24,7 +25,7 @@ from clonemotion.corpus import corpus_dir
 from clonemotion.runtime import tune_allocator
 
 SUITES = (bvh_fk, retarget, evaluate, body, trackers, tracking, cameras,
-          camera_calibration, session)
+          camera_calibration, session, audio)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -19,6 +19,8 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
+from clonemotion.runtime import c_stderr_silenced
+
 RATE_HZ = 44100
 CHANNELS = 2
 SAMPLE_SIZE = -16  # pygame's spelling of signed 16-bit
@@ -90,8 +92,9 @@ def open_mixer(config) -> Mixer:
     try:
         if pygame.mixer.get_init() is not None:
             pygame.mixer.quit()  # one mixer at a time, with our format
-        pygame.mixer.init(frequency=RATE_HZ, size=SAMPLE_SIZE, channels=CHANNELS, buffer=buffer,
-                          allowedchanges=0)
+        with c_stderr_silenced():  # ALSA prints its search for a device there
+            pygame.mixer.init(frequency=RATE_HZ, size=SAMPLE_SIZE, channels=CHANNELS,
+                              buffer=buffer, allowedchanges=0)
         spec = pygame.mixer.get_init()
         if spec is None:
             raise pygame.error("the mixer did not start")

@@ -12,10 +12,10 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Callable
-from contextlib import contextmanager
 from pathlib import Path
 
 from clonemotion.errors import TrackerError
+from clonemotion.runtime import c_stderr_silenced
 
 CAMERA_INDEXES = range(4)
 
@@ -138,31 +138,18 @@ def list_audio_outputs() -> list[str]:
     import pygame
     from pygame._sdl2 import audio
 
-    with _c_stderr_silenced():  # ALSA prints its search to the C library's stderr
+    opened_here = pygame.mixer.get_init() is None  # the running game's mixer stays open
+    with c_stderr_silenced():  # ALSA prints its search to the C library's stderr
         try:
-            pygame.mixer.init()
+            if opened_here:
+                pygame.mixer.init()
         except pygame.error as error:
             raise RuntimeError(f"no audio output opens: {error}") from None
         try:
             driver = os.environ.get("SDL_AUDIODRIVER", "default driver")
             return [f"{name} ({driver})" for name in audio.get_audio_device_names(False)]
         finally:
-            pygame.mixer.quit()
+            if opened_here:
+                pygame.mixer.quit()
 
 
-@contextmanager
-def _c_stderr_silenced():
-    try:
-        saved = os.dup(2)
-    except OSError:  # no stderr to silence
-        yield
-        return
-    sys.stderr.flush()
-    null = os.open(os.devnull, os.O_WRONLY)
-    os.dup2(null, 2)
-    try:
-        yield
-    finally:
-        os.dup2(saved, 2)
-        os.close(saved)
-        os.close(null)
