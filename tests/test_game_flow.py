@@ -233,6 +233,24 @@ def test_a_whole_game_song_results_name_entry_and_game_over(songs):
     assert machine.state.name in ("practice_offer", "select")
 
 
+def test_the_screens_tell_the_display_what_it_shows_beside_the_state(songs):
+    """Whether START would begin a game, each song's best score on the wheel (read when the
+    wheel comes up), and the song the results are of."""
+    scores = Purse()
+    scores.added.append((songs[0].id, "ACE", 88.0))
+    machine = cabinet_machine(songs, scores)
+    assert machine.view(0.5)["can_start"] is False  # pay mode, no coin yet
+    machine.action(Action.COIN, 1.0)
+    assert machine.view(1.1)["can_start"] is True
+    machine.action(Action.START, 2.0)
+    run(machine, 5.0, frames=t_pose)
+    wheel = machine.view(5.0)["songs"]
+    assert wheel[0]["best_score"] == 88.0 and wheel[1]["best_score"] is None
+    machine.action(Action.SELECT, 6.0)
+    run(machine, 6.0 + 2.0 + song_length_s(machine.cabinet.song) + 1.5, frames=standing_still)
+    assert machine.view(machine.ticked_s)["song_title"] == songs[0].title
+
+
 def test_name_entry_ends_by_itself_after_its_timeout(songs):
     scores = Purse()
     machine = a_game_started(songs, scores)

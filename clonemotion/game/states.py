@@ -74,7 +74,7 @@ class _Screen:
         return None
 
     def view(self, cabinet: Cabinet, now_s: float) -> dict:
-        return {"credits": cabinet.credits.display()}
+        return {"credits": cabinet.credits.display(), "can_start": cabinet.credits.can_start()}
 
     @staticmethod
     def _game_started(cabinet: Cabinet, action: Action, now_s: float) -> bool:
@@ -177,6 +177,9 @@ class Select(_Screen):
         self.index = known.index(cabinet.song.id) if cabinet.song and cabinet.song.id in known \
             else 0
         self.moved_s = now_s
+        # the wheel's best scores: read once, they do not change while it turns
+        self.best = {song.id: next((score for _, score in cabinet.credits.top_scores(song.id, 1)),
+                                   None) for song in cabinet.songs}
 
     def action(self, cabinet: Cabinet, action: Action, now_s: float) -> str | None:
         super().action(cabinet, action, now_s)
@@ -216,7 +219,8 @@ class Select(_Screen):
         rested = now_s - self.moved_s >= PREVIEW_AFTER_S
         return {**super().view(cabinet, now_s), "index": self.index,
                 "songs": [{"id": s.id, "title": s.title, "artist": s.artist,
-                           "difficulty": s.difficulty, "length_s": round(song_length_s(s), 1)}
+                           "difficulty": s.difficulty, "length_s": round(song_length_s(s), 1),
+                           "best_score": self.best.get(s.id)}
                           for s in cabinet.songs],
                 "preview": {"song": song.id, "from_s": song.preview_start_s,
                             "length_s": song.preview_length_s} if rested else None,
@@ -343,7 +347,8 @@ class Results(_Screen):
 
     def view(self, cabinet: Cabinet, now_s: float) -> dict:
         result = cabinet.result
-        return {**super().view(cabinet, now_s), "score": result.score, "grade": result.grade,
+        return {**super().view(cabinet, now_s), "song_title": cabinet.song.title,
+                "score": result.score, "grade": result.grade,
                 "moment_score": result.moment_score,
                 "advice": [item.text for item in result.advice],
                 "high_score_rank": cabinet.high_score_rank}

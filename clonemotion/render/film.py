@@ -56,5 +56,6 @@ def film_play(dance: Dance, frames: Sequence[MarkerFrame],
     result = session.finish()
     held = int(round(results_s * fps))
     for k in range(held):
-        write(render(viewer.results_frame(result, session, (len(times) + k) / fps)))
+        write(render(viewer.results_frame(result, session, dance.song.title,
+                                          (len(times) + k) / fps)))
     return Filmed(result, len(times), held)

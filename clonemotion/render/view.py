@@ -230,11 +230,12 @@ class FrameViewer:
         return FrameView("play", float(now_s), _freeze(screen), self._dance(dance), None, None,
                          tuple(status))
 
-    def results_frame(self, result: Any, session: Any, now_s: float,
+    def results_frame(self, result: Any, session: Any, song_title: str, now_s: float,
                       status: Sequence[str] = ()) -> FrameView:
         """The results screen of a finished play without a cabinet (a replay's last frames),
         as :class:`~clonemotion.game.states.Results` gives it (no high-score rank)."""
-        screen = {"state": "results", "score": result.score, "grade": result.grade,
+        screen = {"state": "results", "song_title": song_title, "score": result.score,
+                  "grade": result.grade,
                   "moment_score": result.moment_score,
                   "advice": [item.text for item in result.advice], "high_score_rank": None}
         return FrameView("results", float(now_s), _freeze(screen), None, None,
