@@ -110,6 +110,8 @@ def test_a_script_setting_that_is_not_one_names_the_script(evening, tmp_path, ca
     assert "odd.toml [settings]: cabinet.coin_mode" in capsys.readouterr().err
 
 
-def test_play_without_headless_says_what_this_version_offers(capsys):
+def test_play_where_no_opengl_window_opens_says_what_to_do(capsys):
+    """The tests' video driver (SDL's dummy) has no OpenGL: the window cannot open."""
     assert main(["play"]) == 1
-    assert "--headless" in capsys.readouterr().err
+    error = capsys.readouterr().err
+    assert "cannot open a 1280x720 OpenGL window" in error and "--headless" in error

@@ -68,8 +68,9 @@ class Window:
         except pygame.error as error:
             pygame.display.quit()
             raise DisplayError(f"cannot open a {width}x{height} OpenGL window ({error}): check "
-                               "the graphics driver (`clonemotion doctor`), or lower "
-                               "display.width and display.height") from None
+                               "the graphics driver (`clonemotion doctor`) or lower "
+                               "display.width and display.height; without a window, `clonemotion "
+                               "play --headless --script FILE` runs the cabinet") from None
         self.width, self.height = self.surface.get_size()
         try:
             self.ctx: moderngl.Context = window_context()
