@@ -25,10 +25,11 @@ from clonemotion.tracking.charuco import (
     coverage_text,
     floor_board_placement,
     pictures,
-    refined_board_pose,
+    refine_by_symmetry,
     render_view,
     source_of,
     sweep_poses,
+    symmetric_radius_m,
 )
 
 SPEC = BoardSpec()
@@ -72,7 +73,7 @@ def test_rendered_view_puts_corners_where_the_camera_projects_them() -> None:
     view = BoardDetector(SPEC).detect(image)
     assert view is not None and view.count >= 20
     truth = camera.project(view.board_m @ rotation.T + translation)
-    assert np.linalg.norm(truth - view.pixels, axis=1).mean() < 0.15
+    assert np.linalg.norm(truth - view.pixels, axis=1).mean() < 0.05
 
 
 def test_no_board_in_the_picture_is_none() -> None:
@@ -138,25 +139,25 @@ def floor_scene(lens) -> tuple[list[CameraModel], list[CameraModel]]:
         shots = [render_view(SPEC, truth, rotation, translation, rng=rng) for _ in range(3)]
         views = [detector.detect(shot) for shot in shots]
         assert all(view is not None for view in views), name
-        pose = refined_board_pose(shots, views, lens.matrix, lens.distortion, SPEC.square_m)
+        pose = board_pose(views, lens.matrix, lens.distortion)
         found.append(camera_on_floor(name, lens, pose, SPEC, board_centre))
         truths.append(truth)
     return truths, found
 
 
-def test_floor_registration_places_each_camera_within_15_mm(lens_views) -> None:
-    # 2.4-2.7 m from a board whose squares are ~20 px: the issue's 5 mm is not met there on
-    # every camera (benchmarks/camera_calibration.py measures it); a wrong axis, sign or
-    # board origin would put a camera metres off.
+def test_floor_registration_places_each_camera_within_5_mm(lens_views) -> None:
+    # The issue's "extrinsics within 5 mm", 2.4-2.7 m from a board whose squares are ~20 px,
+    # with the lens these pictures calibrated; a wrong axis, sign or board origin would put a
+    # camera metres off.
     lens = calibrate_intrinsics(lens_views, SIZE)
     truths, found = floor_scene(lens)
     for truth, camera in zip(truths, found):
-        assert np.linalg.norm(camera.centre_m - truth.centre_m) < 0.015, truth.name
+        assert np.linalg.norm(camera.centre_m - truth.centre_m) < 0.005, truth.name
         angle = Rotation.from_matrix(camera.rotation @ truth.rotation.T).magnitude()
-        assert np.degrees(angle) < 0.3, truth.name
+        assert np.degrees(angle) < 0.1, truth.name
         # a point of the play area lands where the true camera sees it
         point = np.array([[0.2, 1.0, 0.1]])
-        assert np.linalg.norm(camera.project(point) - truth.project(point)) < 1.0
+        assert np.linalg.norm(camera.project(point) - truth.project(point)) < 0.3
 
 
 def test_a_board_seen_from_below_is_refused(lens_views) -> None:
@@ -210,24 +211,54 @@ def test_pictures_from_nowhere_say_what_to_check(tmp_path) -> None:
     assert source_of(" 2 ") == 2 and source_of("/dev/video0") == "/dev/video0"
 
 
-def test_corners_found_again_on_the_board_plane_place_far_cameras_better() -> None:
-    # the benchmark's finding on other cameras: 15 -> 3.9 mm at 2.5-3 m; here the true lens, so
-    # only the corners differ
+def far_floor_view(eye, rng):
+    """A picture of the board on the floor from about 2.7 m (squares of 15-25 px, squashed),
+    OpenCV's corners in it and where the true camera puts them."""
+    rotation, translation = floor_board_placement(SPEC)
+    truth = camera_looking_at("far", SIZE, MATRIX, DISTORTION, eye, [0.0, 0.7, 0.0])
+    picture = render_view(SPEC, truth, rotation, translation, rng=rng)
+    view = BoardDetector(SPEC).detect(picture, refine=False)
+    assert view is not None
+    return truth, picture, view, truth.project(view.board_m @ rotation.T + translation)
+
+
+def test_corners_found_by_symmetry_are_far_nearer_the_truth_than_opencvs() -> None:
+    truth, picture, raw, where = far_floor_view([0.2, 1.7, -2.3], np.random.default_rng(4))
+    refined = refine_by_symmetry(picture, raw, SPEC)
+    assert refined.ids.tolist() == raw.ids.tolist()
+    raw_error = np.sqrt(np.mean(np.sum((raw.pixels - where) ** 2, axis=1)))
+    error = np.sqrt(np.mean(np.sum((refined.pixels - where) ** 2, axis=1)))
+    assert error < 0.06
+    assert error < 0.4 * raw_error
+
+
+def test_corners_found_by_symmetry_place_far_cameras_within_5_mm() -> None:
+    # the true lens, so only the corners differ: OpenCV's place these cameras ~15 mm off
     from clonemotion.tracking.charuco import Intrinsics
 
     lens = Intrinsics(SIZE, MATRIX, DISTORTION, 0.0, 0, np.ones((3, 3), bool))
-    rotation, translation = floor_board_placement(SPEC)
     detector = BoardDetector(SPEC)
     rng = np.random.default_rng(5)
     plain, refined = [], []
     for eye in ([-1.0, 1.9, -2.2], [0.2, 1.7, -2.3], [1.1, 1.5, -2.1]):
-        truth = camera_looking_at("far", SIZE, MATRIX, DISTORTION, eye, [0.0, 0.7, 0.0])
-        shots = [render_view(SPEC, truth, rotation, translation, rng=rng) for _ in range(2)]
-        views = [detector.detect(shot) for shot in shots]
-        for poses, pose in ((plain, board_pose(views, MATRIX, DISTORTION)),
-                            (refined, refined_board_pose(shots, views, MATRIX, DISTORTION,
-                                                         SPEC.square_m))):
-            camera = camera_on_floor("far", lens, pose, SPEC)
-            poses.append(np.linalg.norm(camera.centre_m - truth.centre_m))
-    assert np.mean(refined) < 0.015
-    assert np.mean(refined) < 0.7 * np.mean(plain)
+        truth, picture, raw, _ = far_floor_view(eye, rng)
+        for errors, view in ((plain, raw), (refined, detector.detect(picture))):
+            camera = camera_on_floor("far", lens, board_pose([view], MATRIX, DISTORTION), SPEC)
+            errors.append(np.linalg.norm(camera.centre_m - truth.centre_m))
+    assert max(refined) < 0.005
+    assert np.mean(refined) < 0.4 * np.mean(plain)
+
+
+def test_a_hidden_corner_is_dropped_not_guessed() -> None:
+    _, picture, raw, _ = far_floor_view([-1.0, 1.9, -2.2], np.random.default_rng(6))
+    hidden = picture.copy()
+    u, v = np.rint(raw.pixels[3]).astype(int)
+    hidden[v - 6:v + 7, u - 8:u + 9] = 120  # a foot on it
+    refined = refine_by_symmetry(hidden, raw, SPEC)
+    assert raw.ids[3] not in refined.ids
+    assert refined.count == raw.count - 1
+
+
+def test_the_symmetric_window_ends_at_the_markers_own_bits() -> None:
+    # white margin (110 - 85) / 2 mm plus one of a DICT_4X4 marker's six cells, 85 / 6 mm
+    assert symmetric_radius_m(SPEC) == pytest.approx(0.0125 + 0.085 / 6)

@@ -19,16 +19,19 @@ up, its top edge toward the screen and its centre where the player stands (or at
 player's back) and board +z is world -Y (into the floor): :data:`BOARD_TO_WORLD`.
 
 **Extrinsics** — every camera sees the board on the floor at the same placement, so each
-camera's pose in the board's frame (planar PnP, :func:`board_pose`) is its pose in the world;
-no camera-to-camera step is needed. At 2.5-3 m the floor board's squares are 15-25 px and
-squashed: the detector's corners there are off by 0.1-0.4 px, so :func:`refined_board_pose`
-finds them again on the board's plane (measured on rendered views of six cameras: 15 mm mean
-camera position error with the detector's corners, 3.9 mm refined, 7.8 mm the worst).
+camera's pose in the board's frame (planar PnP over its pictures pooled, :func:`board_pose`) is
+its pose in the world; no camera-to-camera step is needed. What limits it is where the corners
+are found: at 2.5-3 m the floor board's squares are 15-25 px and squashed, and OpenCV's corners
+there are off by 0.1-0.4 px (its window reaches into the markers; 15 mm mean camera position
+error). So every corner is found again where the picture is point symmetric about it
+(:func:`refine_by_symmetry`, the lens views' too): measured on rendered views of six cameras,
+see ``benchmarks/camera_calibration.py``.
 
 OpenCV ≥ 4.7 calibration path: :class:`cv2.aruco.CharucoDetector` ``detectBoard`` →
-``board.matchImagePoints`` → :func:`cv2.calibrateCamera`; the poses by :func:`cv2.solvePnP`.
-Cameras are :class:`~clonemotion.tracking.camera_model.CameraModel` (``x_cam = rotation @
-x_world + translation_m``). Pixels ``(N, 2)``, pixel centres at integer coordinates.
+``board.matchImagePoints`` → :func:`refine_by_symmetry` → :func:`cv2.calibrateCamera`; the
+poses by :func:`cv2.solvePnP`. Cameras are
+:class:`~clonemotion.tracking.camera_model.CameraModel` (``x_cam = rotation @ x_world +
+translation_m``). Pixels ``(N, 2)``, pixel centres at integer coordinates.
 """
 
 from __future__ import annotations
@@ -219,18 +222,120 @@ class BoardDetector:
         self._detector = cv2.aruco.CharucoDetector(self.board, cv2.aruco.CharucoParameters(),
                                                    parameters)
 
-    def detect(self, image: np.ndarray) -> BoardView | None:
+    def detect(self, image: np.ndarray, *, refine: bool = True) -> BoardView | None:
         """The corners seen (at least :data:`MIN_CORNERS`), or None where the board is not
-        found."""
+        found. ``refine``: each corner found again by the board's point symmetry about it
+        (:func:`refine_by_symmetry`); without it, OpenCV's corners as they are."""
         if image.ndim == 3:
             image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
         corners, ids, _, _ = self._detector.detectBoard(image)
         if ids is None or len(ids) < MIN_CORNERS:
             return None
         board_m, pixels = self.board.matchImagePoints(corners, ids)
-        return BoardView(ids=np.asarray(ids, dtype=int).ravel(),
+        view = BoardView(ids=np.asarray(ids, dtype=int).ravel(),
                          board_m=np.asarray(board_m, dtype=float).reshape(-1, 3),
                          pixels=np.asarray(pixels, dtype=float).reshape(-1, 2))
+        if refine:
+            view = refine_by_symmetry(image, view, self.spec)
+        return view if view.count >= MIN_CORNERS else None
+
+
+# The corner search (refine_by_symmetry): samples of its window, Gauss-Newton steps.
+SYMMETRY_SAMPLES = 11  # sample pairs along the window's radius
+SYMMETRY_STEPS = 12
+SYMMETRY_MAX_STEP_PX = 0.5
+SYMMETRY_MAX_SHIFT_PX = 1.5  # a corner the search moves further from OpenCV's is dropped
+SYMMETRY_MAX_RESIDUAL = 0.3  # of the quarter-turn difference: more, and it is no corner
+
+
+def symmetric_radius_m(spec: BoardSpec) -> float:
+    """How far around an inner corner the printed board is point symmetric: the white margin
+    of the two marker squares plus their markers' black border (one of the 4 + 2 cells of a
+    DICT_4X4 marker); beyond it the markers' own bits differ."""
+    return (spec.square_m - spec.marker_m) / 2 + spec.marker_m / 6
+
+
+def refine_by_symmetry(picture: np.ndarray, view: BoardView, spec: BoardSpec) -> BoardView:
+    """The corners found again where the picture is point symmetric about them.
+
+    Around an inner corner the board is point symmetric (two dark squares, two white ones
+    whose markers begin with the same black border, :func:`symmetric_radius_m`); a picture of
+    it is too, through any symmetric blur, up to the perspective's change across the small
+    window (a projective map is locally affine, and affine maps keep point symmetry). So the
+    corner is the ``q`` minimising ``sum_d (I(q + d) - I(q - d))^2`` over the window (its
+    shape and size on the board mapped into the picture by the board's homography, from the
+    detected corners), solved by Gauss-Newton from OpenCV's corner.
+
+    OpenCV's corners of a far, squashed board (squares of 15-25 px) are off by 0.1-0.4 px,
+    its window reaching into the markers; these were within 0.03 px (RMS bias over rendered
+    views of six cameras 2.5-3 m away), the camera positions from the floor board within
+    1.6 mm instead of 15 mm. A corner whose search fails (no contrast: hidden, or too small)
+    or ends more than :data:`SYMMETRY_MAX_SHIFT_PX` away is dropped.
+    """
+    count = view.count
+    if count < 4:
+        return view
+    homography, _ = cv2.findHomography(view.board_m[:, :2], view.pixels)
+    if homography is None or not np.isfinite(homography).all():
+        return view  # corners on one line: no window shape; keep OpenCV's
+    # The window's image offsets at each corner: the homography's derivative there (N, 2, 2).
+    plane = np.column_stack([view.board_m[:, :2], np.ones(count)]) @ homography.T
+    scale = plane[:, 2:3, None]
+    jacobian = (homography[None, :2, :2] * scale
+                - plane[:, :2, None] * homography[None, 2:3, :2]) / scale ** 2
+    radius = 0.9 * symmetric_radius_m(spec)  # a margin for the blur of the bits beyond
+    steps = np.arange(-SYMMETRY_SAMPLES, SYMMETRY_SAMPLES + 1) * (radius / SYMMETRY_SAMPLES)
+    dx, dy = (grid.ravel() for grid in np.meshgrid(steps, steps))
+    half = (np.hypot(dx, dy) <= radius) & ((dy > 0) | ((dy == 0) & (dx > 0)))  # d, not -d
+    offsets_m = np.column_stack([dx[half], dy[half]])
+    offsets = np.einsum("nij,kj->nki", jacobian, offsets_m)  # (N, K, 2) pixels
+    # Only the part of the picture the windows reach, as float, with its gradients.
+    reach = np.abs(offsets).max(axis=1) + SYMMETRY_MAX_SHIFT_PX + 3
+    low = np.floor(np.maximum((view.pixels - reach).min(axis=0), 0)).astype(int)
+    high = np.ceil(np.minimum((view.pixels + reach).max(axis=0),
+                              [picture.shape[1] - 1, picture.shape[0] - 1])).astype(int)
+    crop = picture[low[1]:high[1] + 1, low[0]:high[0] + 1].astype(np.float32)
+    gradient_x = cv2.Sobel(crop, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    gradient_y = cv2.Sobel(crop, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    start = view.pixels - low
+    found = start.copy()
+    ok = np.ones(count, bool)
+
+    def sample(image: np.ndarray, where: np.ndarray) -> np.ndarray:
+        return cv2.remap(image, where[..., 0], where[..., 1], cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+
+    for _ in range(SYMMETRY_STEPS):
+        ahead = (found[:, None, :] + offsets).astype(np.float32)
+        behind = (found[:, None, :] - offsets).astype(np.float32)
+        residual = (sample(crop, ahead) - sample(crop, behind)).astype(float)  # (N, K)
+        slope = np.stack([sample(gradient_x, ahead) - sample(gradient_x, behind),
+                          sample(gradient_y, ahead) - sample(gradient_y, behind)],
+                         axis=-1).astype(float)  # (N, K, 2): d residual / d q
+        normal = np.einsum("nki,nkj->nij", slope, slope)
+        right = np.einsum("nki,nk->ni", slope, residual)
+        determinant = np.linalg.det(normal)
+        solvable = determinant > 1e-9 * np.einsum("nii->n", normal) ** 2
+        ok &= solvable
+        normal[~solvable] = np.eye(2)
+        step = -np.linalg.solve(normal, right[..., None])[..., 0]
+        step = np.clip(np.where(ok[:, None], step, 0.0), -SYMMETRY_MAX_STEP_PX,
+                       SYMMETRY_MAX_STEP_PX)
+        found += step
+        if np.abs(step).max() < 1e-3:
+            break
+    ok &= np.linalg.norm(found - start, axis=1) <= SYMMETRY_MAX_SHIFT_PX
+    ok &= np.isfinite(found).all(axis=1)
+    # A corner, not a blank or hidden patch: turned a quarter on the board, the window sees
+    # dark where it saw light, so that difference is far larger than the symmetric one.
+    turned = np.einsum("nij,kj->nki", jacobian, offsets_m[:, ::-1] * [-1.0, 1.0])
+    centre = found[:, None, :].astype(np.float32)
+    ahead = (found[:, None, :] + offsets).astype(np.float32)
+    symmetric = sample(crop, ahead) - sample(crop, (centre - offsets).astype(np.float32))
+    quarter = sample(crop, ahead) - sample(crop, (centre + turned).astype(np.float32))
+    ok &= np.sqrt(np.mean(symmetric ** 2, axis=1)) < SYMMETRY_MAX_RESIDUAL * np.sqrt(
+        np.mean(quarter ** 2, axis=1))
+    return BoardView(view.ids[ok], view.board_m[ok], found[ok] + low)
 
 
 def coverage(views: Iterable[BoardView], image_size: tuple[int, int]) -> np.ndarray:
@@ -337,60 +442,6 @@ def board_pose(views: Sequence[BoardView], matrix: np.ndarray,
     rotation, _ = cv2.Rodrigues(rvec)
     return BoardPose(np.asarray(rotation, dtype=float), np.asarray(tvec, dtype=float).ravel(),
                      rms, len(pixels))
-
-
-WINDOW_FRACTION = 0.2  # corner window on the plane, of a square (0.15: 5.9 mm, 0.2: 4.4 mm)
-
-
-def refine_on_board(picture: np.ndarray, view: BoardView, pose: BoardPose, matrix: np.ndarray,
-                    distortion: np.ndarray, square_m: float, *,
-                    px_per_m: float = 400.0) -> BoardView:
-    """The corners found again in the picture warped onto the board's plane (as if seen
-    straight on, through the lens model), then taken back into the picture.
-
-    Far, oblique boards have small, squashed squares whose corners the detector's window
-    misplaces (it reaches into the markers); on the plane every square is a large square and the
-    corner of a chessboard X stays put under any symmetric blur. Iterative control-point
-    refinement (Datta, Kim, Kanade 2009) for the board's pose.
-    """
-    rvec, _ = cv2.Rodrigues(pose.rotation)
-    half_px = int(round(0.4 * square_m * px_per_m))  # a patch around each corner
-    side = 2 * half_px + 1
-    offsets = (np.arange(side) - half_px) / px_per_m
-    grid_x, grid_y = np.meshgrid(offsets, offsets)
-    refined = []
-    for corner in view.board_m:
-        plane = np.stack([corner[0] + grid_x.ravel(), corner[1] + grid_y.ravel(),
-                          np.zeros(side * side)], axis=1)
-        where, _ = cv2.projectPoints(plane, rvec, pose.translation_m, matrix, distortion)
-        where = where.reshape(side, side, 2).astype(np.float32)
-        patch = cv2.remap(picture, where[..., 0], where[..., 1], cv2.INTER_LINEAR,
-                          borderMode=cv2.BORDER_REPLICATE)
-        window = max(2, int(round(WINDOW_FRACTION * square_m * px_per_m)))
-        found = cv2.cornerSubPix(patch, np.array([[[half_px, half_px]]], np.float32),
-                                 (window, window), (-1, -1),
-                                 (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-3))
-        shift = (found.reshape(2) - half_px) / px_per_m
-        refined.append([corner[0] + shift[0], corner[1] + shift[1], 0.0])
-    pixels, _ = cv2.projectPoints(np.array(refined), rvec, pose.translation_m, matrix,
-                                  distortion)
-    return BoardView(view.ids, view.board_m, pixels.reshape(-1, 2).astype(float))
-
-
-def refined_board_pose(pictures: Sequence[np.ndarray], views: Sequence[BoardView],
-                       matrix: np.ndarray, distortion: np.ndarray, square_m: float,
-                       rounds: int = 2) -> BoardPose:
-    """:func:`board_pose` with the corners found again on the board's plane
-    (:func:`refine_on_board`), ``rounds`` times. On rendered floor views 2.5-3 m away it took
-    the camera position error from 15 to 3.9 mm (mean of six cameras; 7.8 mm the worst)."""
-    pose = board_pose(views, matrix, distortion)
-    pairs = [(picture, view) for picture, view in zip(pictures, views)
-             if view is not None and view.count >= MIN_CORNERS]
-    for _ in range(rounds):
-        refined = [refine_on_board(picture, view, pose, matrix, distortion, square_m)
-                   for picture, view in pairs]
-        pose = board_pose(refined, matrix, distortion)
-    return pose
 
 
 def floor_board_placement(spec: BoardSpec, centre_m: tuple[float, float] = (0.0, 0.0)
@@ -632,7 +683,7 @@ def place_on_floor(request: CameraRequest, lens: Intrinsics, plan: CalibrationPl
                    say=print) -> tuple[CameraModel, BoardPose]:
     """One camera's pose in the world from the board lying on the floor."""
     detector = BoardDetector(plan.board)
-    views, seen, missed = [], [], 0
+    views, missed = [], 0
     for picture in pictures(request.floor_source, every=plan.every):
         if (picture.shape[1], picture.shape[0]) != lens.image_size:
             raise CalibrationError(
@@ -642,7 +693,6 @@ def place_on_floor(request: CameraRequest, lens: Intrinsics, plan: CalibrationPl
         view = detector.detect(picture)
         if view is not None:
             views.append(view)
-            seen.append(picture)
             if len(views) >= plan.floor_pictures:
                 break
         else:
@@ -654,7 +704,7 @@ def place_on_floor(request: CameraRequest, lens: Intrinsics, plan: CalibrationPl
                                f"({request.floor_source}): lay it where the camera sees it "
                                "whole, nearer the camera (within about 3 m), and say "
                                "where with --board-at")
-    pose = refined_board_pose(seen, views, lens.matrix, lens.distortion, plan.board.square_m)
+    pose = board_pose(views, lens.matrix, lens.distortion)
     try:
         camera = camera_on_floor(request.name, lens, pose, plan.board, plan.board_at_m)
     except CalibrationError as error:
