@@ -12,6 +12,10 @@ start to ``ctx.finish()``, so the software rasteriser's work is inside):
 
 - ``render_frame_median_ms.1280x720_dance_4ghosts_flashes`` — goal ≤ 8 ms;
 - ``render_frame_median_ms.1280x720_results``;
+- ``render_frame_cpu_median_ms.<the same>``: the CPU time of the process (every thread: the
+  rasteriser's too) over the same frames — the work itself, which other programs on a busy
+  machine do not inflate the way they do the wall time (on an idle 2-core machine the wall time
+  is below it, the rasteriser running on both cores);
 - ``marker_to_frame_latency_ms.1280x720_median`` and ``..._p95``: from a
   :class:`~clonemotion.tracking.frame.MarkerFrame` handed to the machine (the play judges it,
   the avatar is reconstructed from it) to the finished frame that shows it: the machine's
@@ -52,17 +56,19 @@ def no_overlays(ctx: moderngl.Context) -> list[Overlay]:
 OVERLAYS: Callable[[moderngl.Context], Iterable[Overlay]] = no_overlays
 
 
-def _frame_ms(draw: Callable[[], None], ctx: moderngl.Context) -> list[float]:
+def _frame_ms(draw: Callable[[], None], ctx: moderngl.Context) -> tuple[list[float], list[float]]:
+    """Each frame's wall time and the CPU time this process spent on it (all threads)."""
     for _ in range(5):
         draw()
     ctx.finish()
-    times = []
+    times, cpu = [], []
     for _ in range(FRAMES):
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         draw()
         ctx.finish()
         times.append((time.perf_counter() - start) * 1e3)
-    return times
+        cpu.append((time.process_time() - start_cpu) * 1e3)
+    return times, cpu
 
 
 def _latency_ms(machine, now_s: float, script, renderer: Renderer, fbo,
@@ -106,9 +112,11 @@ def run(corpus: Path) -> list[Figure]:
         renderer = Renderer(ctx, width, height, OVERLAYS(ctx))
         try:
             for name, view in (("dance_4ghosts_flashes", dance), ("results", results)):
-                times = _frame_ms(lambda view=view: renderer.draw(view, fbo), ctx)
+                times, cpu = _frame_ms(lambda view=view: renderer.draw(view, fbo), ctx)
                 figures.append(Figure(f"render_frame_median_ms.{width}x{height}_{name}",
                                       float(np.median(times)), "ms"))
+                figures.append(Figure(f"render_frame_cpu_median_ms.{width}x{height}_{name}",
+                                      float(np.median(cpu)), "ms"))
             latency = _latency_ms(machine, now, script, renderer, fbo, ctx)
             figures += [
                 Figure(f"marker_to_frame_latency_ms.{width}x{height}_median",
