@@ -61,7 +61,7 @@ def arguments(root, out, *extra: str) -> list[str]:
     return found + list(extra)
 
 
-def test_calibration_from_recordings_places_the_cameras_within_2_cm(recordings, tmp_path,
+def test_calibration_from_recordings_places_the_cameras_within_5_mm(recordings, tmp_path,
                                                                     capsys) -> None:
     out = tmp_path / "cameras.toml"
     assert main(arguments(recordings, out)) == 0
@@ -73,8 +73,8 @@ def test_calibration_from_recordings_places_the_cameras_within_2_cm(recordings, 
     for model in models:
         real = truth(model.name)
         assert model.matrix[0, 0] == pytest.approx(MATRIX[0, 0], rel=0.01)
-        # 2.3-2.7 m from the floor board (see test_tracking_charuco for the tolerance)
-        assert np.linalg.norm(model.centre_m - real.centre_m) < 0.02, model.name
+        # the "extrinsics within 5 mm", 2.3-2.7 m from the floor board
+        assert np.linalg.norm(model.centre_m - real.centre_m) < 0.005, model.name
     whole = read_camera_calibration_file(out)
     assert all(0 < camera.reprojection_px < 0.5 for camera in whole.cameras)
     assert [camera.views for camera in whole.cameras] == [16, 16]
