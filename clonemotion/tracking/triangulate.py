@@ -25,7 +25,9 @@ frames):
 The DLT rows of a view are the first two rows of ``[x]_x [R | t]`` for the normalised
 homogeneous blob ``x = (x, y, 1)`` (a view that does not see the point has ``x = 0``: no rows);
 the point's homogeneous coordinate is fixed at 1 (any point at a finite distance), so each point
-is the solution of its 3 x 3 normal equations, solved in closed form for the whole batch.
+is the solution of its 3 x 3 normal equations, solved in closed form for the whole batch
+(:meth:`Rig._dlt`: a few array operations whatever the batch, the reconstruction being bound by
+numpy's overhead per operation on these small arrays, not by arithmetic).
 
 With one camera, :func:`back_project` is the **reduced 2D mode**: the marker's ray at the
 calibrated standing distance (the depth along the camera's axis). Only the image plane is
@@ -49,13 +51,16 @@ import numpy as np
 
 from clonemotion.tracking.camera_model import CameraModel
 
-# The cofactor matrix of a 3 x 3 block of a flattened 4 x 4 matrix:
-# C[i, j] = A[i+1, j+1] A[i+2, j+2] - A[i+1, j+2] A[i+2, j+1] (indices mod 3).
-_I1 = (np.arange(3)[:, None] + 1) % 3
-_I2 = (np.arange(3)[:, None] + 2) % 3
-_J1 = (np.arange(3)[None, :] + 1) % 3
-_J2 = (np.arange(3)[None, :] + 2) % 3
-_COFACTOR = np.stack([_I1 * 4 + _J1, _I2 * 4 + _J2, _I1 * 4 + _J2, _I2 * 4 + _J1])  # (4, 3, 3)
+# The cofactors of a symmetric 3 x 3 matrix M (flattened, 9) from the products of its entries
+# (M (x) M, 81): C[i, j] = M[i+1, j+1] M[i+2, j+2] - M[i+1, j+2] M[i+2, j+1] (indices mod 3).
+_COFACTOR_LIFT = np.zeros((9, 9, 9))
+for _i in range(3):
+    for _j in range(3):
+        _i1, _i2, _j1, _j2 = (_i + 1) % 3, (_i + 2) % 3, (_j + 1) % 3, (_j + 2) % 3
+        _COFACTOR_LIFT[_i1 * 3 + _j1, _i2 * 3 + _j2, _i * 3 + _j] += 1.0
+        _COFACTOR_LIFT[_i1 * 3 + _j2, _i2 * 3 + _j1, _i * 3 + _j] -= 1.0
+_COFACTOR_LIFT = _COFACTOR_LIFT.reshape(81, 9)
+_BLOCK = np.array([0, 1, 2, 4, 5, 6, 8, 9, 10])  # the 3 x 3 block of a flattened 4 x 4 matrix
 
 
 @dataclass(frozen=True)
@@ -125,8 +130,15 @@ class Rig:
         self._view_index = np.arange(views)
         self._rotations_stacked = np.hstack([c.rotation.T for c in cameras])  # (3, 3V)
         self._translations_stacked = np.concatenate([c.translation_m for c in cameras])
-        self._pose_p3 = self._poses[:, None, 2, :]  # (V, 1, 4)
-        self._pose_p12 = self._poses[:, :2, :]  # (V, 2, 4)
+        # The DLT's normal matrix is linear in the products of each view's ray coordinates:
+        # sum over views and i, j of ray_i ray_j G[v, i, j] (see _dlt), G computed once here.
+        gram = np.zeros((views, 3, 3, 4, 4))
+        for view, (p1, p2, p3) in enumerate(self._poses):
+            gram[view, 0, 0] = gram[view, 1, 1] = np.outer(p3, p3)
+            gram[view, 0, 2], gram[view, 2, 0] = -np.outer(p3, p1), -np.outer(p1, p3)
+            gram[view, 1, 2], gram[view, 2, 1] = -np.outer(p3, p2), -np.outer(p2, p3)
+            gram[view, 2, 2] = np.outer(p1, p1) + np.outer(p2, p2)
+        self._gram = gram.reshape(9 * views, 16)
 
     # -- the public steps (each usable alone; reconstruct runs them on the blob table) ---------
 
@@ -199,18 +211,21 @@ class Rig:
 
     def _dlt(self, rays: np.ndarray) -> np.ndarray:
         """``(P, V, 3)`` normalised homogeneous rays (zero: not seen) → ``(P, 3)`` points, the
-        least-squares solution of every point's DLT rows (module docstring)."""
+        least-squares solution of every point's DLT rows (module docstring).
+
+        The rows of a view are ``x p3 - w p1`` and ``y p3 - w p2`` (``p`` the rows of its
+        ``[R | t]``), so their normal matrix ``A`` (4 x 4) is a fixed linear map of the ray's
+        products ``x x, x y, ..., w w`` (``Rig._gram``): one matrix product for the batch. The
+        point solves ``M X = -b`` (``M`` the 3 x 3 block of ``A``, ``b`` its last column):
+        ``X = -C b / det M`` with ``C`` the cofactors of ``M`` (symmetric), and ``C [M | b]``
+        is ``[det M I | C b]``."""
         count = len(rays)
-        # rows x p3 - w p1 and y p3 - w p2 of each view: (P, V, 2, 4) -> (P, 2V, 4)
-        rows = (rays[..., :2, None] * self._pose_p3 - rays[..., 2:3, None] * self._pose_p12
-                ).reshape(count, -1, 4)
-        normal = (rows.transpose(0, 2, 1) @ rows).reshape(count, 16)  # (P, 4 x 4)
-        factors = normal[:, _COFACTOR]  # (P, 4, 3, 3)
-        cofactors = factors[:, 0] * factors[:, 1] - factors[:, 2] * factors[:, 3]
-        right = normal[:, 3:12:4]  # the last column's first three entries
-        determinant = np.einsum("pi,pi->p", normal[:, :3], cofactors[:, 0])
-        # A symmetric: A^-1 = C / det; the point solves A x = -b
-        return (cofactors @ right[..., None])[..., 0] / -determinant[:, None]
+        normal = (rays[..., :, None] * rays[..., None, :]).reshape(count, -1) @ self._gram
+        block = normal[:, _BLOCK]
+        cofactors = ((block[:, :, None] * block[:, None, :]).reshape(count, 81)
+                     @ _COFACTOR_LIFT).reshape(count, 3, 3)
+        solved = cofactors @ normal.reshape(count, 4, 4)[:, :3, :]  # (P, 3, 4)
+        return solved[:, :, 3] / -solved[:, :1, 0]
 
     def _project(self, points_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Normalised image coordinates ``(P, V, 2)`` and depths ``(P, V)`` of points."""
