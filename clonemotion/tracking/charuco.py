@@ -267,10 +267,12 @@ def refine_by_symmetry(picture: np.ndarray, view: BoardView, spec: BoardSpec) ->
     detected corners), solved by Gauss-Newton from OpenCV's corner.
 
     OpenCV's corners of a far, squashed board (squares of 15-25 px) are off by 0.1-0.4 px,
-    its window reaching into the markers; these were within 0.03 px (RMS bias over rendered
-    views of six cameras 2.5-3 m away), the camera positions from the floor board within
-    1.6 mm instead of 15 mm. A corner whose search fails (no contrast: hidden, or too small)
-    or ends more than :data:`SYMMETRY_MAX_SHIFT_PX` away is dropped.
+    its window reaching into the markers. Measured on rendered views of six cameras 2.5-3 m
+    from the floor board (``benchmarks/camera_calibration.py``): corners 0.024 px RMS from the
+    truth instead of 0.37 px; camera positions 1.1 mm off on average, 1.9 mm the worst,
+    instead of 15 and 20 mm (lens and floor from the same pictures). A corner whose search
+    fails (no contrast: hidden, or too small), is no corner (:data:`SYMMETRY_MAX_RESIDUAL`) or
+    ends more than :data:`SYMMETRY_MAX_SHIFT_PX` away is dropped.
     """
     count = view.count
     if count < 4:
