@@ -262,3 +262,15 @@ def test_a_hidden_corner_is_dropped_not_guessed() -> None:
 def test_the_symmetric_window_ends_at_the_markers_own_bits() -> None:
     # white margin (110 - 85) / 2 mm plus one of a DICT_4X4 marker's six cells, 85 / 6 mm
     assert symmetric_radius_m(SPEC) == pytest.approx(0.0125 + 0.085 / 6)
+
+
+def test_a_corner_by_the_picture_edge_keeps_opencvs_place() -> None:
+    _, picture, raw, where = far_floor_view([0.2, 1.7, -2.3], np.random.default_rng(8))
+    left = int(raw.pixels[:, 0].min()) - 2  # the leftmost corner 2 px from the cut
+    edge = int(np.argmin(raw.pixels[:, 0]))
+    cut = BoardView(raw.ids, raw.board_m, raw.pixels - [left, 0])
+    refined = refine_by_symmetry(picture[:, left:], cut, SPEC)
+    assert refined.count == raw.count
+    np.testing.assert_array_equal(refined.pixels[edge], cut.pixels[edge])
+    others = np.arange(raw.count) != edge
+    assert np.abs(refined.pixels[others] - cut.pixels[others]).max() > 0.05  # refined

@@ -272,7 +272,8 @@ def refine_by_symmetry(picture: np.ndarray, view: BoardView, spec: BoardSpec) ->
     truth instead of 0.37 px; camera positions 1.1 mm off on average, 1.9 mm the worst,
     instead of 15 and 20 mm (lens and floor from the same pictures). A corner whose search
     fails (no contrast: hidden, or too small), is no corner (:data:`SYMMETRY_MAX_RESIDUAL`) or
-    ends more than :data:`SYMMETRY_MAX_SHIFT_PX` away is dropped.
+    ends more than :data:`SYMMETRY_MAX_SHIFT_PX` away is dropped; one whose window would leave
+    the picture keeps OpenCV's place.
     """
     count = view.count
     if count < 4:
@@ -302,6 +303,9 @@ def refine_by_symmetry(picture: np.ndarray, view: BoardView, spec: BoardSpec) ->
     start = view.pixels - low
     found = start.copy()
     ok = np.ones(count, bool)
+    # A window that would leave the picture sees no symmetry there: OpenCV's corner is kept.
+    size = np.array([picture.shape[1] - 1, picture.shape[0] - 1])
+    whole = ((view.pixels - reach >= 0) & (view.pixels + reach <= size)).all(axis=1)
 
     def sample(image: np.ndarray, where: np.ndarray) -> np.ndarray:
         return cv2.remap(image, where[..., 0], where[..., 1], cv2.INTER_LINEAR,
@@ -321,7 +325,7 @@ def refine_by_symmetry(picture: np.ndarray, view: BoardView, spec: BoardSpec) ->
         ok &= solvable
         normal[~solvable] = np.eye(2)
         step = -np.linalg.solve(normal, right[..., None])[..., 0]
-        step = np.clip(np.where(ok[:, None], step, 0.0), -SYMMETRY_MAX_STEP_PX,
+        step = np.clip(np.where((ok & whole)[:, None], step, 0.0), -SYMMETRY_MAX_STEP_PX,
                        SYMMETRY_MAX_STEP_PX)
         found += step
         if np.abs(step).max() < 1e-3:
@@ -337,6 +341,7 @@ def refine_by_symmetry(picture: np.ndarray, view: BoardView, spec: BoardSpec) ->
     quarter = sample(crop, ahead) - sample(crop, (centre + turned).astype(np.float32))
     ok &= np.sqrt(np.mean(symmetric ** 2, axis=1)) < SYMMETRY_MAX_RESIDUAL * np.sqrt(
         np.mean(quarter ** 2, axis=1))
+    ok |= ~whole
     return BoardView(view.ids[ok], view.board_m[ok], found[ok] + low)
 
 
