@@ -89,7 +89,7 @@ SHADOW_POINTS = (("pelvis", "chest", 0.22), ("left_foot", "left_foot_end", 0.13)
                  ("left_elbow", "left_elbow", 0.08), ("right_elbow", "right_elbow", 0.08))
 GHOST_SHADOW_POINTS = 3
 STAGE_RADII_M = (2.4, 1.1)  # an ellipse: wide enough for the ghosts' lane
-STAGE_CENTRE, STAGE_EDGE, STAGE_RIM = (0.31, 0.31, 0.42), (0.15, 0.15, 0.24), (0.45, 0.55, 0.85)
+# (its colours are in scene_floor.frag)
 
 
 def _side(name: str) -> str:
@@ -476,9 +476,6 @@ class Scene:
         self.flashes = _Flashes(ctx, programs["flash"])
         self.stage_program = programs["stage"]
         self.stage_program["u_radii"].value = STAGE_RADII_M
-        self.stage_program["u_centre_colour"].value = STAGE_CENTRE
-        self.stage_program["u_edge_colour"].value = STAGE_EDGE
-        self.stage_program["u_rim_colour"].value = STAGE_RIM
         self.stage_buffer = ctx.buffer(QUAD[0].tobytes())
         self.stage = ctx.vertex_array(self.stage_program, [(self.stage_buffer, "2f",
                                                             "in_corner")])
