@@ -346,6 +346,7 @@ def write_marker_c3d(path: str | Path, frames: Sequence[MarkerFrame], rate_hz: f
     """
     import ezc3d
 
+    _mend_mask_leak(ezc3d)
     target = Path(path)
     if not (np.isfinite(rate_hz) and rate_hz > 0):
         raise FileWriteError(f"cannot write {target}: the rate {rate_hz} is not positive")
@@ -371,3 +372,22 @@ def write_marker_c3d(path: str | Path, frames: Sequence[MarkerFrame], rate_hz: f
     c3d["data"]["points"] = points
     # ezc3d adds ".c3d" to any other name it is given
     replace_atomic(target, lambda temporary: c3d.write(str(temporary)), suffix=".tmp.c3d")
+
+
+def _mend_mask_leak(ezc3d) -> None:
+    """ezc3d (1.7.2 and before) hands its C++ side the points' camera masks, a bool array it
+    insists on, to be converted to doubles, and never frees the converted copy
+    (pyomeca/ezc3d#404): 336 bytes a frame of every file written, 3.6 MB a 3-minute play,
+    for as long as the cabinet runs (found by scripts/soak.py). Given doubles already, it
+    converts nothing and keeps nothing. Done once, on ezc3d's own class."""
+    swig_c3d = ezc3d.ezc3d.c3d
+    if getattr(swig_c3d.import_numpy_data, "_masks_as_doubles", False):
+        return
+    importer = swig_c3d.import_numpy_data
+
+    def import_numpy_data(self, points, residuals, camera_masks, analogs, rotations):
+        return importer(self, points, residuals, np.asarray(camera_masks, dtype=np.float64),
+                        analogs, rotations)
+
+    import_numpy_data._masks_as_doubles = True
+    swig_c3d.import_numpy_data = import_numpy_data
