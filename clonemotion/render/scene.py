@@ -521,8 +521,10 @@ class Scene:
                 slots = figure_slots(ghost.joints_m)
                 tint = NEXT_GHOST_TINT if ghost.is_next else GHOST_TINT
                 alpha = (NEXT_GHOST_ALPHA if ghost.is_next else 1.0) * ghost.alpha
-                translucent.append((slots, None, (*tint, alpha), 0.85, 1.1,
-                                    0.9 if ghost.is_next else 0.3, ghost.offset_m > 0.3))
+                # over the character: a shell around it; away from it: its own size, coarse
+                apart = ghost.offset_m > 0.3
+                translucent.append((slots, None, (*tint, alpha), 0.85, 1.0 if apart else 1.1,
+                                    0.9 if ghost.is_next else 0.3, apart))
                 shadows.append((slots, None, SHADOW_STRENGTH * ghost.alpha, GHOST_SHADOW_POINTS))
             if dance.avatar_m is not None:
                 translucent.append((figure_slots(dance.avatar_m), dance.avatar_confidence,
