@@ -14,6 +14,9 @@ dance), and their markers reach the game through a real marker source and a simu
 - ``natnet``: :class:`~clonemotion.tracking.natnet.NatNetSource` on a loopback UDP socket, fed
   NatNet 3 frames of labeled markers. Faults: **loss** (a share of packets never sent),
   **reorder** (packets swapped, the late one dropped), **blackout** (nothing for a while).
+- ``camera``: :class:`~clonemotion.tracking.camera.CameraSource` on its reader threads with two
+  cameras that see the markers as blobs (``tests/camera_scenes.py`` draws them), behind the
+  labeling. Fault: **freeze** (one camera stops delivering; a driver blocked in its read).
 
 The device and the game go in lock step (each tick's sample is waited for), so a run is the
 same whatever the machine's speed; while the tracker is blind or reconnecting, the simulated
@@ -81,6 +84,7 @@ EPOCH = datetime(2026, 12, 22, 18, 0, tzinfo=UTC)
 PRODUCT_ID = 0x4242
 USB_FAULTS = ("unplug", "unplug", "freeze", "stall", "corrupt")
 NATNET_FAULTS = ("loss", "reorder", "blackout")
+CAMERA_FAULTS = ("freeze",)  # one of the two cameras stops delivering
 BLIND = ("unplug", "freeze", "blackout")
 
 
@@ -110,7 +114,7 @@ def random_schedule(seed: int, tracker: str, play_s: float, *, max_blind_s: floa
     """One to three faults of the tracker's kinds at random moments of a play lasting
     ``play_s`` (screen time), not overlapping, each followed by a second of good tracking."""
     rng = random.Random(seed)
-    kinds = USB_FAULTS if tracker == "usb" else NATNET_FAULTS
+    kinds = {"usb": USB_FAULTS, "natnet": NATNET_FAULTS, "camera": CAMERA_FAULTS}[tracker]
     faults = []
     t_s = rng.uniform(0.2, 1.5)
     for _ in range(rng.randint(1, 3)):
@@ -206,6 +210,9 @@ class UsbRig:
             self._ready.notify()
         return True
 
+    def wait(self, timeout_s: float) -> None:
+        self.source.wait(timeout_s)
+
     def close(self) -> None:
         pass
 
@@ -269,11 +276,107 @@ class NatNetRig:
         self.sender.sendto(packet, address)
         return True
 
+    def wait(self, timeout_s: float) -> None:
+        self.source.wait(timeout_s)
+
     def close(self) -> None:
         self.sender.close()
 
 
-RIGS = {"usb": UsbRig, "natnet": NatNetRig}
+class _LiveCamera:
+    """A camera (a :class:`~clonemotion.tracking.camera.FrameReader`) whose frames the rig
+    hands it; while frozen it hands none, and the reader thread waits in ``read`` as it
+    would on a driver that stopped delivering."""
+
+    live = True
+    fps = 60.0
+
+    def __init__(self, index: int, size: tuple[int, int]) -> None:
+        self.description = f"test camera {index}"
+        self.size = size
+        self._frames: list[tuple[np.ndarray, float]] = []
+        self._ready = threading.Condition()
+        self.closing = False
+
+    def open(self) -> tuple[int, int]:
+        return self.size
+
+    def give(self, image: np.ndarray, t_s: float) -> None:
+        with self._ready:
+            self._frames.append((image, t_s))
+            self._ready.notify()
+
+    def read(self):
+        with self._ready:
+            while not self._frames and not self.closing:
+                self._ready.wait(0.05)
+            return self._frames.pop(0) if self._frames else (None, float("nan"))
+
+    def close(self) -> None:
+        pass
+
+
+class CameraRig:
+    """Two cameras in front of the player (tests/camera_scenes.py renders the markers as the
+    cameras see them), the real :class:`~clonemotion.tracking.camera.CameraSource` on its
+    reader threads, behind the labeling. Fault: **freeze** (one camera stops delivering)."""
+
+    name = "camera"
+
+    def __init__(self, clock: Callable[[], float]) -> None:
+        from tests.camera_scenes import cabinet_cameras
+
+        self.clock = clock
+        self.models = cabinet_cameras(2)
+        self.cameras = [_LiveCamera(k, model.image_size) for k, model in enumerate(self.models)]
+        self.source = None
+        self.inner = None
+        self.rng = np.random.default_rng(0)
+
+    def open(self, config):
+        from clonemotion.tracking.camera import CameraSource
+        from clonemotion.tracking.registry import labeled
+
+        standing = calibration_pose(Body.from_stature(1.70))[1]
+        self.inner = CameraSource(self.cameras, self.models, clock=self.clock, paced=False,
+                                  fps=60.0)
+        source = labeled(self.inner, 60.0, standing)
+        source.open()
+        self.source = source
+        return source
+
+    def send(self, t_s: float, frame: MarkerFrame, faults: list[Fault], rng) -> bool:
+        from tests.camera_scenes import render
+
+        if self.source is None:
+            return False
+        frozen = {int(f.rate * 1000) % len(self.cameras) for f in faults if f.kind == "freeze"}
+        self._expect = 0
+        for k, (camera, model) in enumerate(zip(self.cameras, self.models)):
+            if k in frozen:
+                continue
+            image, _ = render(model, frame.positions_m, rng=self.rng, noise=0.0)
+            camera.give(image, t_s)
+            self._expect += 1
+        return self._expect > 0
+
+    def wait(self, timeout_s: float) -> None:
+        """Until every camera given a frame has put its shot (or ``timeout_s`` passed)."""
+        deadline = time.monotonic() + timeout_s
+        mailbox = self.inner._mailbox
+        while mailbox._queue.qsize() < getattr(self, "_expect", 0) \
+                and time.monotonic() < deadline:
+            mailbox.wait(0.002)
+            if mailbox._queue.qsize() < self._expect:
+                time.sleep(0.0005)
+        self._expect = 0
+
+    def close(self) -> None:
+        for camera in self.cameras:
+            camera.closing = True
+
+
+RIGS = {"usb": UsbRig, "natnet": NatNetRig, "camera": CameraRig}
 
 
 # --- the host --------------------------------------------------------------------------------
@@ -430,12 +533,11 @@ def play(settings: Path, schedule: Schedule, *, until_s: float = 90.0) -> Play:
             if plugged and not was_plugged:
                 record.replugs.append(now)
             was_plugged = plugged
-            source = rig.source
-            if source is not None:
+            if rig.source is not None:
                 if sent:
-                    source.wait(SAMPLE_WAIT_S)
+                    rig.wait(SAMPLE_WAIT_S)
                 elif active or link.problem is not None:
-                    source.wait(TICK_S)  # blind or reconnecting: keep to real time
+                    rig.wait(TICK_S)  # blind or reconnecting: keep to real time
             host.step()
             record.ticks += 1
             shown = any(line.startswith("tracker") for line in host.last_view.status)
@@ -456,8 +558,8 @@ def play(settings: Path, schedule: Schedule, *, until_s: float = 90.0) -> Play:
                 "reports", "dropped_reports", "corrupt_reports", "stalls", "reconnects",
                 "frames", "out_of_order", "lost_frames", "corrupt_packets")
                 if hasattr(source, name)}
-        link.shutdown()
         rig.close()
+        link.shutdown()
         machine.cabinet.credits.credits.close()
     record.statuses = link.statuses
     return record
@@ -466,8 +568,13 @@ def play(settings: Path, schedule: Schedule, *, until_s: float = 90.0) -> Play:
 # --- the checks ------------------------------------------------------------------------------
 
 def blind_stretches(record: Play) -> list[tuple[float, float, Fault]]:
-    """(start, end) game time of each fault that leaves the game without markers."""
-    return [(record.entered_s + f.start_s, record.entered_s + f.end_s, f)
+    """(start, end) game time of each fault that leaves the game without markers. Behind the
+    labeling (the cameras) the markers are predicted for its ``max_predict_s`` first, marked
+    estimated, and judged: blindness starts after that."""
+    from clonemotion.tracking.labeling import LabelingOptions
+
+    predicted_s = LabelingOptions().max_predict_s if record.schedule.tracker == "camera" else 0.0
+    return [(record.entered_s + f.start_s + predicted_s, record.entered_s + f.end_s, f)
             for f in record.schedule.faults if f.kind in BLIND]
 
 
@@ -556,13 +663,13 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--schedules", type=int, default=200)
     parser.add_argument("--seed", type=int, default=1)
-    parser.add_argument("--tracker", choices=("usb", "natnet", "both"), default="both")
+    parser.add_argument("--tracker", choices=("usb", "natnet", "camera", "all"), default="all")
     parser.add_argument("--verbose", action="store_true")
     args = parser.parse_args()
-    trackers = ("usb", "natnet") if args.tracker == "both" else (args.tracker,)
+    trackers = ("usb", "natnet", "camera") if args.tracker == "all" else (args.tracker,)
     report = run(args.schedules, args.seed, trackers=trackers,
                  progress=print if args.verbose else None)
-    print(f"faults_schedules: {report['schedules']} plays")
+    print(f"faults_schedules: {report['schedules']} plays ({', '.join(trackers)} in turn)")
     print(f"faults_injected: {report['faults']} faults")
     print(f"faults_replugs: {report['replugs']} replugs")
     print(f"faults_reconnect_median: {report['reconnect_median_s'] * 1000:.0f} ms")

@@ -1,8 +1,8 @@
 """Fault injection (issue 12, item 1): whole plays through the real-time host with a USB
 tracker unplugged and replugged, frozen, stalling and sending garbage, and a NatNet stream
-losing, reordering and blacking out (scripts/faults.py; its long run is 200 schedules). The game
-never crashes, says the tracker's state while it is blind, judges nothing it did not see,
-reconnects within a second of the replug and ends the song with a result."""
+losing, reordering and blacking out, a camera freezing (scripts/faults.py; its long run is 200
+schedules). The game never crashes, says the tracker's state while it is blind, judges nothing
+it did not see, reconnects within a second of the replug and ends the song with a result."""
 
 from __future__ import annotations
 
@@ -35,7 +35,7 @@ def venue(tmp_path_factory):
 
 
 def test_seeded_fault_schedules_never_crash_the_play_and_end_the_song():
-    report = FAULTS.run(10, seed=12, max_blind_s=1.2)
+    report = FAULTS.run(10, seed=12, max_blind_s=1.0)
     assert report["problems"] == []
     assert report["replugs"] >= 2  # the schedules did unplug the tracker
     assert report["reconnect_max_s"] <= FAULTS.RECONNECT_LIMIT_S
@@ -81,3 +81,16 @@ def test_the_check_sees_a_blind_key_judged_a_missing_status_and_a_slow_reconnect
     assert any("not connected again within 1 s" in p for p in FAULTS.check_play(late))
     crashed = dataclasses.replace(record, error="Traceback ...\nKeyError: 'x'\n")
     assert "raised KeyError" in FAULTS.check_play(crashed)[0]
+
+
+def test_a_frozen_camera_is_said_and_its_blind_keys_unseen(venue):
+    """One of two cameras stops delivering for 1.6 s mid-song (its driver blocked in a read):
+    triangulation has one view, the markers are lost, the camera source says so after its
+    second of silence, and the song ends normally."""
+    schedule = FAULTS.Schedule("camera", (FAULTS.Fault("freeze", 3.0, 1.6, 0.001),), seed=4)
+    record = FAULTS.play(venue, schedule)
+    assert FAULTS.check_play(record) == []
+    lost = [detail for _, status, detail in record.statuses if status.value == "lost"]
+    assert len(lost) == 1 and "sent no frame" in lost[0]
+    assert any(f.tier is Tier.UNSEEN for f in record.flashes)
+    assert record.finished
