@@ -15,6 +15,7 @@ from benchmarks import (
     camera_calibration,
     cameras,
     evaluate,
+    render,
     retarget,
     session,
     trackers,
@@ -25,7 +26,7 @@ from clonemotion.corpus import corpus_dir
 from clonemotion.runtime import tune_allocator
 
 SUITES = (bvh_fk, retarget, evaluate, body, trackers, tracking, cameras,
-          camera_calibration, session, audio)
+          camera_calibration, session, audio, render)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -4,8 +4,9 @@ through EGL), 1280 x 720 — the main picture size.
 Scenes: the headless cabinet (``tests/render_scenes.py``) 11.6 s into the first song's play:
 the character, the avatar laid over it, four ghosts sliding in and four flashes (two just made,
 two fading). The results screen 1 s in. Everything through :class:`~clonemotion.render.
-renderer.Renderer` with the overlays :data:`OVERLAYS` makes (none here; the window's HUD is
-added where the HUD is), into an RGBA + depth framebuffer.
+renderer.Renderer` with the game's HUD over the scene (:func:`clonemotion.render.display.
+overlays`: the picture the window shows), into an RGBA + depth framebuffer; the dance frame
+also without the HUD (``..._scene_only``), to see the two parts' shares.
 
 Figures (ms, the median of :data:`FRAMES` frames after a warm-up; each timed from the draw's
 start to ``ctx.finish()``, so the software rasteriser's work is inside):
@@ -29,7 +30,7 @@ from __future__ import annotations
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from pathlib import Path
 
 import moderngl
@@ -38,8 +39,9 @@ import numpy as np
 from benchmarks.common import Figure
 from clonemotion.errors import DisplayError
 from clonemotion.game.headless import DancerAtTheCabinet, load_script
+from clonemotion.render.display import overlays
 from clonemotion.render.gl import framebuffer, release_framebuffer, standalone_context
-from clonemotion.render.renderer import Overlay, Renderer
+from clonemotion.render.renderer import Renderer
 from clonemotion.render.view import FrameViewer
 from tests.render_scenes import scene_machine
 
@@ -47,13 +49,6 @@ SIZE = (1280, 720)
 FRAMES = 120
 TRACKER_HZ = 120.0
 DANCE_BEFORE_S = 0.4  # before the machine's stop 12 s into the play: 4 ghosts, 4 flashes
-
-
-def no_overlays(ctx: moderngl.Context) -> list[Overlay]:
-    return []
-
-
-OVERLAYS: Callable[[moderngl.Context], Iterable[Overlay]] = no_overlays
 
 
 def _frame_ms(draw: Callable[[], None], ctx: moderngl.Context) -> tuple[list[float], list[float]]:
@@ -109,10 +104,14 @@ def run(corpus: Path) -> list[Figure]:
         results = FrameViewer().view(results_machine, results_now)
         assert len(dance.dance.ghosts) == 4 and dance.dance.flashes  # what the name says
         fbo = framebuffer(ctx, width, height)
-        renderer = Renderer(ctx, width, height, OVERLAYS(ctx))
+        renderer = Renderer(ctx, width, height, overlays(ctx))
+        scene_only = Renderer(ctx, width, height)
         try:
-            for name, view in (("dance_4ghosts_flashes", dance), ("results", results)):
-                times, cpu = _frame_ms(lambda view=view: renderer.draw(view, fbo), ctx)
+            for name, view, drawer in (("dance_4ghosts_flashes", dance, renderer),
+                                       ("dance_4ghosts_flashes_scene_only", dance, scene_only),
+                                       ("results", results, renderer)):
+                times, cpu = _frame_ms(lambda view=view, drawer=drawer: drawer.draw(view, fbo),
+                                       ctx)
                 figures.append(Figure(f"render_frame_median_ms.{width}x{height}_{name}",
                                       float(np.median(times)), "ms"))
                 figures.append(Figure(f"render_frame_cpu_median_ms.{width}x{height}_{name}",
@@ -126,6 +125,7 @@ def run(corpus: Path) -> list[Figure]:
             ]
         finally:
             renderer.release()
+            scene_only.release()
             release_framebuffer(fbo)
             ctx.release()
     return figures

@@ -33,12 +33,12 @@ other, as glass would), then the flashes' rings on top of everything.
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import moderngl
 import numpy as np
 
+from clonemotion.assets import assets_folder
 from clonemotion.errors import DisplayError
 from clonemotion.kinematics.game import GAME_JOINTS
 from clonemotion.render.view import BONES, FLASH_S, CalibrationView, DanceView, FrameView
@@ -116,15 +116,12 @@ def _joint_colour(name: str) -> tuple[float, float, float]:
 
 
 def shader_folder() -> Path:
-    """Where the GLSL files are: ``assets/shaders`` of the checkout, or of the installed data
-    (``<prefix>/share/clonemotion/assets/shaders``)."""
-    candidates = [Path(__file__).resolve().parents[2] / "assets" / "shaders",
-                  Path(sys.prefix) / "share" / "clonemotion" / "assets" / "shaders"]
-    for candidate in candidates:
-        if candidate.is_dir():
-            return candidate
-    raise DisplayError(f"the shaders are missing: looked in {', '.join(map(str, candidates))}; "
-                       "reinstall CloneMotion or run it from its checkout")
+    """Where the GLSL files are: ``shaders`` of the game's assets (:mod:`clonemotion.assets`)."""
+    folder = assets_folder() / "shaders"
+    if not folder.is_dir():
+        raise DisplayError(f"the shaders are missing: {folder} is not there; reinstall "
+                           "CloneMotion or run it from its checkout")
+    return folder
 
 
 def load_program(ctx: moderngl.Context, vertex: str, fragment: str) -> moderngl.Program:

@@ -19,7 +19,6 @@ Only ``pygame.font.init()`` is needed: no display, no window.
 
 from __future__ import annotations
 
-import sys
 from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,17 +27,8 @@ import moderngl
 import pygame
 import pygame.font
 
+from clonemotion.assets import assets_folder
 from clonemotion.errors import DisplayError
-
-
-def assets_folder() -> Path:
-    """``assets`` of the checkout, or of the installed data (``<prefix>/share/clonemotion``),
-    as the scene's shaders are found; the checkout's when neither is there (the error then
-    names the file that is missing)."""
-    checkout = Path(__file__).resolve().parents[2] / "assets"
-    installed = Path(sys.prefix) / "share" / "clonemotion" / "assets"
-    return installed if not checkout.is_dir() and installed.is_dir() else checkout
-
 
 ASSETS = assets_folder()
 FONTS = ASSETS / "fonts"
