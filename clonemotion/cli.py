@@ -1004,10 +1004,12 @@ def _play_window(args: argparse.Namespace) -> int:
                           scripted=scripted, clock=time.perf_counter, started_s=started)
         host.run(script.end_s if script is not None else None,
                  stop_when_done=script is not None)
-    frame_ms = sorted(host.frames.seconds)
-    if frame_ms:
-        print(f"frames: median {1000 * frame_ms[len(frame_ms) // 2]:.1f} ms over the last "
-              f"{len(frame_ms)}")
+    if host.frames.seconds:
+        print(f"frames: median {host.frames.median_ms():.1f} ms over the last "
+              f"{len(host.frames.seconds)}")
+    if host.latency.seconds:
+        print(f"tracker sample to the picture showing it: median {host.latency.median_ms():.1f}"
+              " ms")
     return 1 if script is not None and scripted.finish(machine).undone else 0
 
 

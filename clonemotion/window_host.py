@@ -121,7 +121,7 @@ def _close_opened(opening: Future) -> None:
 
 @dataclass
 class FrameTimes:
-    """How long frames took (host seconds, the last ``keep``)."""
+    """How long something took, frame by frame (host seconds, the last ``keep``)."""
 
     keep: int = 600
     seconds: list[float] = field(default_factory=list)
@@ -129,6 +129,11 @@ class FrameTimes:
     def add(self, seconds: float) -> None:
         self.seconds.append(seconds)
         del self.seconds[:-self.keep]
+
+    def median_ms(self) -> float | None:
+        if not self.seconds:
+            return None
+        return 1000.0 * sorted(self.seconds)[len(self.seconds) // 2]
 
 
 class WindowHost:
@@ -156,6 +161,7 @@ class WindowHost:
         self._music_key: tuple | None = None
         self.started_s = clock() if started_s is None else started_s
         self.frames = FrameTimes()
+        self.latency = FrameTimes()  # from a tracker sample's arrival to the picture showing it
         self.quit = False
         self.shots = list(scripted.script.shots) if scripted is not None else []
         self.last_view: Any = None
@@ -199,9 +205,12 @@ class WindowHost:
         if self.scripted is not None:
             self.scripted.press(machine, now)
         status: list[str] = []
+        newest_s = None  # the arrival of the newest tracker sample shown in this picture
         if self.tracker is not None:
             for item in self.tracker.poll(machine.cabinet.config, host_s):
                 self._feed(item)
+                if isinstance(item, MarkerFrame):
+                    newest_s = item.t_s if newest_s is None else max(newest_s, item.t_s)
             status.extend(line for line in (self.tracker.problem, self.tracker.mode) if line)
         machine.tick(now)
         if self.scripted is not None:
@@ -215,7 +224,10 @@ class WindowHost:
         self.renderer.draw(view)
         self._take_shots(now)
         self.window.flip()
-        self.frames.add(self.clock() - began)
+        shown = self.clock()
+        self.frames.add(shown - began)
+        if newest_s is not None:
+            self.latency.add(shown - self.started_s - newest_s)
 
     def _feed(self, item: Any) -> None:
         machine = self.machine

@@ -295,6 +295,8 @@ def test_tracker_samples_reach_the_game_restamped_to_game_time(tmp_path):
         host.step()
     latest = host.machine.cabinet.session.latest()
     state = host.machine.state
+    # each sample arrives while the frame is made and is in the picture that frame shows
+    assert host.latency.seconds and max(host.latency.seconds) <= 3 / 60 + 1e-9
     assert latest is not None
     # the sample's music time is the game's at its arrival, not the host clock's
     assert latest.t_s == pytest.approx(state.music_t_s(host.machine.cabinet, host.time.update(
