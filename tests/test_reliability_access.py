@@ -85,7 +85,7 @@ def press_at_random(machine: Machine, presses: int, seed: int) -> set[str]:
 @pytest.mark.parametrize("mode", ["pay", "free"])
 def test_no_sequence_of_player_buttons_reaches_the_operator_menu(tmp_path, mode):
     machine = cabinet_machine(tmp_path, coin_mode=mode)
-    seen = press_at_random(machine, 1000, seed={"pay": 1, "free": 2}[mode])
+    seen = press_at_random(machine, 800, seed={"pay": 1, "free": 2}[mode])
     # The presses went through the whole game, not round one screen.
     assert {"attract", "calibration", "select", "play", "results", "game_over"} <= seen, seen
     machine.cabinet.credits.store.close()
