@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from clonemotion.errors import FileWriteError
@@ -27,6 +28,20 @@ def replace_atomic(path: str | Path, write: Callable[[Path], object],
     """Replace ``path`` with what ``write`` puts in the temporary file it is given (for
     libraries that write a file by name themselves), in one atomic step; the temporary file
     ends in ``suffix``. Errors as :func:`write_atomic`'s (a library's RuntimeError too)."""
+    with atomic_target(path, suffix) as temporary:
+        try:
+            write(temporary)
+        except (OSError, RuntimeError) as error:
+            raise FileWriteError(f"cannot write {path}: {_reason(error)}; the old file, if "
+                                 "any, is unchanged") from None
+
+
+@contextmanager
+def atomic_target(path: str | Path, suffix: str = ".tmp") -> Iterator[Path]:
+    """A temporary file beside ``path`` to write (by name, over as long as it takes: a video
+    frame by frame); when the block ends it replaces ``path`` in one atomic step, or, when the
+    block raises, it is removed and ``path`` stays as it was. Errors as
+    :func:`write_atomic`'s."""
     target = Path(path)
     if target.is_dir():
         raise FileWriteError(f"cannot write {target}: it is a folder; name a file")
@@ -42,19 +57,22 @@ def replace_atomic(path: str | Path, write: Callable[[Path], object],
     temporary = Path(name)
     try:
         os.chmod(temporary, _mode_for(target))
-        write(temporary)
+        yield temporary  # what the block raises goes on as it is, the temporary file removed
         with open(temporary, "rb+") as stream:
             os.fsync(stream.fileno())
         os.replace(temporary, target)
-    except (OSError, RuntimeError) as error:
+    except OSError as error:
         temporary.unlink(missing_ok=True)
-        reason = error.strerror if isinstance(error, OSError) and error.strerror else error
-        raise FileWriteError(f"cannot write {target}: {reason}; the old file, if any, is "
-                             "unchanged") from None
+        raise FileWriteError(f"cannot write {target}: {_reason(error)}; the old file, if any, "
+                             "is unchanged") from None
     except BaseException:
         temporary.unlink(missing_ok=True)
         raise
     _sync_directory(target.parent)
+
+
+def _reason(error: BaseException) -> object:
+    return error.strerror if isinstance(error, OSError) and error.strerror else error
 
 
 def _mode_for(target: Path) -> int:

@@ -139,3 +139,20 @@ def test_a_video_needs_a_known_suffix_an_existing_folder_and_its_size(tmp_path, 
     video.close()
     with pytest.raises(DisplayError, match="closed"):
         video.write(frames[0])
+
+
+def test_a_video_appears_only_when_finished_and_a_failed_film_leaves_the_old_one(tmp_path,
+                                                                                frames):
+    """Written beside its name and renamed over it at the end: a run cut off leaves the old
+    video (or none), never half of one."""
+    path = tmp_path / "play.avi"
+    with VideoFile(path, 30.0, SIZE) as video:
+        video.write(frames[0])
+        assert not path.exists()  # not yet: the frames go to a hidden file beside it
+    old = path.read_bytes()
+    with pytest.raises(RuntimeError, match="cut off"):
+        with VideoFile(path, 30.0, SIZE) as video:
+            video.write(frames[1])
+            raise RuntimeError("the film was cut off")
+    assert path.read_bytes() == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["play.avi"]  # nothing left behind

@@ -9,6 +9,7 @@ OpenCV writes BGR: both are turned here, nowhere else).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable
+from contextlib import ExitStack
 from pathlib import Path
 from types import TracebackType
 
@@ -16,7 +17,7 @@ import cv2
 import moderngl
 import numpy as np
 
-from clonemotion.atomicfile import replace_atomic
+from clonemotion.atomicfile import atomic_target, replace_atomic
 from clonemotion.errors import DisplayError, FileWriteError
 from clonemotion.render.gl import framebuffer, release_framebuffer, standalone_context
 from clonemotion.render.renderer import Overlay, Renderer
@@ -151,10 +152,18 @@ class VideoFile:
             raise DisplayError(f"a video at {fps} frames a second: give a positive rate")
         self.size = (int(size[0]), int(size[1]))
         fourcc = FOURCC_BY_SUFFIX[suffix]
-        self.writer = cv2.VideoWriter(str(self.path), cv2.VideoWriter_fourcc(*fourcc),
+        # written beside the target and renamed over it when finished: a run cut off leaves
+        # the old file (or none), never half a video
+        self._target = ExitStack()
+        try:
+            temporary = self._target.enter_context(atomic_target(self.path, suffix))
+        except FileWriteError as error:
+            raise DisplayError(str(error)) from None
+        self.writer = cv2.VideoWriter(str(temporary), cv2.VideoWriter_fourcc(*fourcc),
                                       float(fps), self.size)
         if not self.writer.isOpened():
             self.writer.release()
+            self._target.__exit__(DisplayError, None, None)
             raise DisplayError(f"OpenCV cannot write the video {self.path} with the {fourcc} "
                                f"codec ({suffix}): check that the folder is writable, or use "
                                f"{' / '.join(f'{s} ({c})' for s, c in FOURCC_BY_SUFFIX.items())}")
@@ -169,14 +178,25 @@ class VideoFile:
         self.count += 1
 
     def close(self) -> None:
-        """Finish the file (its index is written here)."""
-        if self.writer is not None:
-            self.writer.release()
-            self.writer = None
+        """Finish the file (its index is written here) and put it in place."""
+        self._finish(None)
+
+    def _finish(self, error: BaseException | None) -> None:
+        if self.writer is None:
+            return
+        self.writer.release()
+        self.writer = None
+        if error is None:
+            try:
+                self._target.close()
+            except FileWriteError as failure:
+                raise DisplayError(str(failure)) from None
+        else:  # the film failed: the half-written video goes, the old file stays
+            self._target.__exit__(type(error), error, error.__traceback__)
 
     def __enter__(self) -> VideoFile:
         return self
 
     def __exit__(self, kind: type[BaseException] | None, error: BaseException | None,
                  trace: TracebackType | None) -> None:
-        self.close()
+        self._finish(error)
