@@ -31,6 +31,7 @@ from typing import Any
 from clonemotion.atomicfile import write_atomic
 from clonemotion.errors import CloneMotionError, DisplayError
 from clonemotion.game.clock import GameTime, MusicClock
+from clonemotion.game.headless import due
 from clonemotion.game.machine import Machine
 from clonemotion.tracking.camera import REDUCED_NOTE
 from clonemotion.tracking.frame import MarkerFrame
@@ -241,13 +242,8 @@ class WindowHost:
     def _take_shots(self, now_s: float) -> None:
         if not self.shots:
             return
-        machine = self.machine
-        came_up = machine.transitions[-1].t_s if machine.transitions else 0.0
-        shot = self.shots[0]
-        due = now_s >= shot.t_s if shot.t_s is not None else \
-            machine.state.name == shot.on and now_s >= came_up + shot.after_s
-        if due:
-            self.shots.pop(0)
+        if due(self.shots[0], self.machine, now_s):
+            shot = self.shots.pop(0)
             picture = self.window.screenshot()
             write_png(shot.path, picture)
             facts = shown_facts(self.last_view, picture.shape[1], picture.shape[0])

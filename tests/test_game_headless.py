@@ -91,6 +91,15 @@ def test_a_script_with_a_mistake_names_the_file_and_the_press(tmp_path):
     bad.write_text('[[press]]\non = "selct"\naction = "start"\n')
     with pytest.raises(ConfigError, match="'selct', which the cabinet does not have"):
         load_script(bad)
+    bad.write_text('[[screenshot]]\non = "play"\n')
+    with pytest.raises(ConfigError, match="screenshot 1 needs a file"):
+        load_script(bad)
+    bad.write_text('[[screenshot]]\nfile = "a.png"\non = "ply"\n')
+    with pytest.raises(ConfigError, match="screenshot 1 waits for the screen 'ply'"):
+        load_script(bad)
+    bad.write_text('[[screenshot]]\nfile = "a.png"\non = "play"\nafter_s = 2\n')
+    shot, = load_script(bad).shots
+    assert shot.path == tmp_path / "a.png" and (shot.on, shot.after_s) == ("play", 2.0)
 
 
 def test_presses_the_cabinet_never_got_to_are_reported(evening, tmp_path, capsys):

@@ -129,40 +129,17 @@ def load_script(path: str | Path) -> Script:
     for number, entry in enumerate(document.get("press", []), start=1):
         try:
             action = Action(str(entry["action"]))
-            if ("t_s" in entry) == ("on" in entry) or set(entry) - {"action", "t_s", "on",
-                                                                   "after_s"}:
-                raise ValueError
-            press = Press(action, float(entry["t_s"]) if "t_s" in entry else None,
-                          str(entry["on"]) if "on" in entry else None,
-                          float(entry.get("after_s", 0.0)))
         except (KeyError, TypeError, ValueError):
-            raise ConfigError(f"{path}: press {number} needs an action ({names}) and either "
-                              f"t_s (seconds) or on (a screen) with after_s; it is {entry!r}") \
-                from None
-        if press.on is not None and press.on not in SCREEN_NAMES:
-            raise ConfigError(f"{path}: press {number} waits for the screen {press.on!r}, "
-                              f"which the cabinet does not have (screens: "
-                              f"{', '.join(SCREEN_NAMES)})")
-        presses.append(press)
+            raise ConfigError(f"{path}: press {number} needs an action ({names}); it is "
+                              f"{entry!r}") from None
+        presses.append(Press(action, *_moment(path, "press", number, entry, "action")))
     shots = []
     for number, entry in enumerate(document.get("screenshot", []), start=1):
-        try:
-            if ("t_s" in entry) == ("on" in entry) or set(entry) - {"file", "t_s", "on",
-                                                                   "after_s"}:
-                raise ValueError
-            shot = Shot(path.parent / str(entry["file"]),
-                        float(entry["t_s"]) if "t_s" in entry else None,
-                        str(entry["on"]) if "on" in entry else None,
-                        float(entry.get("after_s", 0.0)))
-        except (KeyError, TypeError, ValueError):
-            raise ConfigError(f"{path}: screenshot {number} needs a file and either t_s "
-                              f"(seconds) or on (a screen) with after_s; it is {entry!r}") \
-                from None
-        if shot.on is not None and shot.on not in SCREEN_NAMES:
-            raise ConfigError(f"{path}: screenshot {number} waits for the screen {shot.on!r}, "
-                              f"which the cabinet does not have (screens: "
-                              f"{', '.join(SCREEN_NAMES)})")
-        shots.append(shot)
+        if not isinstance(entry.get("file") if isinstance(entry, dict) else None, str):
+            raise ConfigError(f"{path}: screenshot {number} needs a file (a PNG's name, from "
+                              f"the script's folder); it is {entry!r}")
+        shots.append(Shot(path.parent / entry["file"],
+                          *_moment(path, "screenshot", number, entry, "file")))
     players = []
     for number, entry in enumerate(document.get("players", [{}]), start=1):
         try:
@@ -235,7 +212,7 @@ class ScriptedCabinet:
 
     def press(self, machine: Machine, now_s: float) -> None:
         """The presses due at ``now_s``, in order."""
-        while self.presses and _due(self.presses[0], machine, now_s):
+        while self.presses and due(self.presses[0], machine, now_s):
             machine.action(self.presses.pop(0).action, now_s)
 
     def dance(self, machine: Machine, now_s: float) -> None:
@@ -297,15 +274,33 @@ def run_headless(machine: Machine, script: Script,
     return scripted.finish(machine)
 
 
-def _due(press: Press, machine: Machine, now_s: float) -> bool:
-    """A timed press is due at its time; a screen's press once that screen is up and has been
-    for ``after_s`` (counted from when it last came up)."""
-    if press.t_s is not None:
-        return now_s >= press.t_s
-    if machine.state.name != press.on:
+def _moment(path: Path, what: str, number: int, entry: dict,
+            own: str) -> tuple[float | None, str | None, float]:
+    """When a script's entry happens: ``(t_s, on, after_s)``, either a time or a screen and
+    some seconds into it; every fault names the file and the entry."""
+    try:
+        if ("t_s" in entry) == ("on" in entry) or set(entry) - {own, "t_s", "on", "after_s"}:
+            raise ValueError
+        moment = (float(entry["t_s"]) if "t_s" in entry else None,
+                  str(entry["on"]) if "on" in entry else None, float(entry.get("after_s", 0.0)))
+    except (KeyError, TypeError, ValueError):
+        raise ConfigError(f"{path}: {what} {number} needs either t_s (seconds) or on (a "
+                          f"screen) with after_s; it is {entry!r}") from None
+    if moment[1] is not None and moment[1] not in SCREEN_NAMES:
+        raise ConfigError(f"{path}: {what} {number} waits for the screen {moment[1]!r}, which "
+                          f"the cabinet does not have (screens: {', '.join(SCREEN_NAMES)})")
+    return moment
+
+
+def due(moment: Press | Shot, machine: Machine, now_s: float) -> bool:
+    """A timed entry is due at its time; a screen's once that screen is up and has been for
+    ``after_s`` (counted from when it last came up)."""
+    if moment.t_s is not None:
+        return now_s >= moment.t_s
+    if machine.state.name != moment.on:
         return False
     came_up = machine.transitions[-1].t_s if machine.transitions else 0.0
-    return now_s >= came_up + press.after_s
+    return now_s >= came_up + moment.after_s
 
 
 def _line(machine: Machine, transition: Transition) -> str:
