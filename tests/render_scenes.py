@@ -75,3 +75,23 @@ def scene_machine(tmp: Path, screen: str | None = None, after_s: float = 0.0, *,
     if "now_s" not in stop:
         raise AssertionError(f"the scripted game never reached {screen or until}")
     return machine, stop["now_s"]
+
+
+def song_and_screenshot_script(*, seed: int, end_s: float, shot_after_s: float) -> str:
+    """A script for the hosts that draw: start (free play), the first song, a screenshot
+    ``shot_after_s`` into its play (``play.png`` beside the script)."""
+    return f"""
+seed = {seed}
+end_s = {end_s}
+[[press]]
+t_s = 0.5
+action = "start"
+[[press]]
+on = "select"
+after_s = 0.5
+action = "select"
+[[screenshot]]
+on = "play"
+after_s = {shot_after_s}
+file = "play.png"
+"""

@@ -22,7 +22,7 @@ from clonemotion.render.view import FrameViewer
 from clonemotion.tracking.frame import MarkerFrame
 from clonemotion.tracking.source import SourceStatus, StatusEvent
 from clonemotion.window_host import TRACKER_RETRY_S, TrackerLink, WindowHost
-from tests.render_scenes import EPOCH, venue
+from tests.render_scenes import EPOCH, song_and_screenshot_script, venue
 
 # -- game time --------------------------------------------------------------------------------
 
@@ -130,21 +130,7 @@ def _settings():
 
 # -- the host with stand-in devices -------------------------------------------------------------
 
-SCRIPT = """
-seed = 1
-end_s = 60
-[[press]]
-t_s = 0.5
-action = "start"
-[[press]]
-on = "select"
-after_s = 0.5
-action = "select"
-[[screenshot]]
-on = "play"
-after_s = 3.0
-file = "play.png"
-"""
+SCRIPT = song_and_screenshot_script(seed=1, end_s=60, shot_after_s=3.0)
 
 
 class FakeWindow:

@@ -19,24 +19,10 @@ import pytest
 from clonemotion.kinematics.game import GAME_JOINTS
 from clonemotion.render.renderer import BACKGROUND
 from clonemotion.render.scene import project
-from tests.render_scenes import venue
+from tests.render_scenes import song_and_screenshot_script, venue
 
 WIDTH, HEIGHT = 640, 360
-SCRIPT = """
-seed = 2
-end_s = 12.5
-[[press]]
-t_s = 0.5
-action = "start"
-[[press]]
-on = "select"
-after_s = 0.5
-action = "select"
-[[screenshot]]
-on = "play"
-after_s = 6.5
-file = "play.png"
-"""
+SCRIPT = song_and_screenshot_script(seed=2, end_s=12.5, shot_after_s=6.5)
 
 
 @pytest.fixture(scope="module")
