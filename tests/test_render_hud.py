@@ -367,9 +367,14 @@ def test_each_screen_shows_what_its_description_says(hud, ctx, views, name, expe
 
 def test_the_prompt_asks_for_a_coin_only_without_credits(hud, ctx, views):
     logo = views["attract_logo"]
-    for credits, prompt in (("CREDITS 0  1/3", "INSERT COIN"), ("CREDIT 1", "PRESS START"),
-                            ("FREE PLAY", "PRESS START"), ("", "PRESS START")):
-        view = dataclasses.replace(logo, screen=MappingProxyType({**logo.screen,
-                                                                  "credits": credits}))
-        draw(hud, ctx, view)
-        assert prompt in shown(hud) and (credits in shown(hud) or not credits)
+    cases = (("CREDITS 0  1/3", "INSERT COIN"), ("CREDIT 1", "PRESS START"),
+             ("FREE PLAY", "PRESS START"), ("", "PRESS START"))
+    for credits, prompt in cases:
+        # the screen says whether START would begin a game; without that, the credit line
+        # tells
+        for said in ({"can_start": prompt == "PRESS START"}, {}):
+            screen = {key: value for key, value in logo.screen.items() if key != "can_start"}
+            view = dataclasses.replace(logo, screen=MappingProxyType(
+                {**screen, "credits": credits, **said}))
+            draw(hud, ctx, view)
+            assert prompt in shown(hud) and (credits in shown(hud) or not credits)
