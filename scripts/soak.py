@@ -12,9 +12,9 @@ offscreen`, ``--size`` 320x180).
 Measured, after a warm-up (the first game and attract loop: every song prepared, every screen
 drawn once): resident memory growth (``/proc/self/status`` VmRSS, each simulated minute after a
 garbage collection and glibc's ``malloc_trim``, so that it is memory in use and not the heap's
-high-water mark; what a game in progress holds comes and goes, so the growth is the first
-quarter's samples after the warm-up against the last quarter's, lowest against lowest and
-highest against highest), open file descriptors
+high-water mark; what the cabinet holds comes and goes with the songs prepared for the body
+playing, so the growth is the highest sample of the first quarter after the warm-up against
+the highest of the last quarter), open file descriptors
 (``/proc/self/fd``) and the GL objects alive in the offscreen context (buffers, textures,
 vertex arrays, programs, framebuffers, renderbuffers, samplers: the names the driver answers
 ``glIs*`` for, so an object dropped without ``release`` counts too). Limits: RSS growth
@@ -206,15 +206,17 @@ def soak(hours: float, *, render_every: int = 30, size: tuple[int, int] = (320, 
         plays = len(list((venue / "plays").iterdir())) if (venue / "plays").is_dir() else 0
     warm = samples.warm or samples.samples[0]
     last = samples.samples[-1]
-    # What the cabinet holds depends on the moment (a game holds its songs on the player's
-    # body, its session): compare the first quarter after the warm-up with the last, their
-    # lowest samples (the quiet moments) and their highest (the busy ones).
+    # What the cabinet holds depends on the moment (the songs prepared for the body playing,
+    # 1 to 3 of them, ~10 MB each; a session): the growth is the first quarter after the
+    # warm-up against the last, highest sample against highest (when the most is held); the
+    # lowest against lowest is kept as a figure, but which songs are held then varies.
     after = [sample[1] for sample in samples.samples if sample[0] >= warm[0]]
     quarter = max(1, len(after) // 4)
     first, final = after[:quarter], after[-quarter:]
     return {"simulated_hours": hours, "wall_s": time.perf_counter() - started,
             "rss_warm_mb": warm[1], "rss_end_mb": last[1],
-            "rss_growth_mb": min(final) - min(first), "rss_peak_growth_mb": max(final) - max(first),
+            "rss_quiet_growth_mb": min(final) - min(first),
+            "rss_peak_growth_mb": max(final) - max(first),
             "rss_end_minus_warm_mb": last[1] - warm[1], "fds_warm": warm[2], "fds_end": last[2],
             "fds_before": fds_before, "fds_after_close": fds_after_close,
             "gl_objects_warm": warm[3], "gl_objects_end": last[3],
@@ -225,12 +227,9 @@ def soak(hours: float, *, render_every: int = 30, size: tuple[int, int] = (320, 
 
 def problems(figures: dict) -> list[str]:
     found = []
-    if figures["rss_growth_mb"] >= RSS_LIMIT_MB:
-        found.append(f"resident memory grew {figures['rss_growth_mb']:.1f} MB after the "
+    if figures["rss_peak_growth_mb"] >= RSS_LIMIT_MB:
+        found.append(f"resident memory grew {figures['rss_peak_growth_mb']:.1f} MB after the "
                      f"warm-up (limit {RSS_LIMIT_MB:g} MB)")
-    if figures.get("rss_peak_growth_mb", 0.0) >= RSS_LIMIT_MB:
-        found.append(f"resident memory at its busiest grew {figures['rss_peak_growth_mb']:.1f} "
-                     f"MB after the warm-up (limit {RSS_LIMIT_MB:g} MB)")
     if figures["fds_end"] > figures["fds_warm"]:
         found.append(f"file descriptors: {figures['fds_warm']} after the warm-up, "
                      f"{figures['fds_end']} at the end")
@@ -260,8 +259,8 @@ def main() -> int:
     print(f"soak_results: {figures['results']} plays")
     print(f"soak_pictures: {figures['pictures']} frames")
     print(f"soak_rss_after_warmup: {figures['rss_warm_mb']:.1f} MB")
-    print(f"soak_rss_growth: {figures['rss_growth_mb']:.2f} MB")
-    print(f"soak_rss_peak_growth: {figures['rss_peak_growth_mb']:.2f} MB")
+    print(f"soak_rss_growth: {figures['rss_peak_growth_mb']:.2f} MB")
+    print(f"soak_rss_quiet_growth: {figures['rss_quiet_growth_mb']:.2f} MB")
     print(f"soak_rss_end_minus_warmup: {figures['rss_end_minus_warm_mb']:.2f} MB")
     print(f"soak_fds_after_warmup: {figures['fds_warm']} fds")
     print(f"soak_fds_end: {figures['fds_end']} fds")

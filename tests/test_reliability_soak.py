@@ -39,7 +39,7 @@ def test_simulated_minutes_of_the_cabinet_leak_no_memory_fds_or_gl_objects(tmp_p
 
 
 def test_the_checks_see_growth_in_memory_fds_and_gl_objects():
-    figures = {"rss_growth_mb": 5.5, "fds_warm": 20, "fds_end": 21, "fds_before": 9,
+    figures = {"rss_peak_growth_mb": 5.5, "fds_warm": 20, "fds_end": 21, "fds_before": 9,
                "fds_after_close": 9, "gl_objects_warm": 57, "gl_objects_end": 58}
     found = SOAK.problems(figures)
     assert len(found) == 3
