@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -96,3 +97,23 @@ def _sync_directory(directory: Path) -> None:
         pass
     finally:
         os.close(descriptor)
+
+
+def remove_leftovers(path: str | Path, older_than_s: float = 60.0) -> list[Path]:
+    """Remove the temporary files that writes of ``path`` cut off by a crash left beside it
+    (``.NAME.*.tmp``); only those older than ``older_than_s``, so a write under way in
+    another process keeps its own. Returns what was removed."""
+    target = Path(path)
+    removed = []
+    try:
+        candidates = list(target.parent.glob(f".{target.name}.*.tmp"))
+    except OSError:
+        return removed
+    for candidate in candidates:
+        try:
+            if time.time() - candidate.stat().st_mtime > older_than_s:
+                candidate.unlink()
+                removed.append(candidate)
+        except OSError:  # gone meanwhile, or not ours to remove
+            continue
+    return removed

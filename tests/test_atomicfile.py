@@ -49,3 +49,29 @@ def test_a_crash_before_the_rename_leaves_the_old_file_and_no_litter(tmp_path, m
 def test_unwritable_targets_are_one_clear_error(tmp_path, make, phrase):
     with pytest.raises(FileWriteError, match=phrase):
         write_atomic(make(tmp_path), "data")
+
+
+def test_a_cabinet_removes_what_cut_off_writes_left_but_not_a_write_under_way(tmp_path):
+    """A power cut during a write leaves its temporary file beside the settings or the song
+    list; the cabinet removes such leftovers when it opens, but not one just made (another
+    process's write under way)."""
+    import os
+    import time
+
+    from clonemotion.config import load_config
+    from clonemotion.game.host import open_cabinet
+    from tests.render_scenes import EPOCH, venue
+
+    config = venue(tmp_path)
+    stale = [config.parent / ".config.toml.x1y2.tmp",
+             tmp_path / "songs" / ".songlist.toml.a9b8.tmp"]
+    fresh = config.parent / ".config.toml.z3w4.tmp"
+    for path in (*stale, fresh):
+        path.write_text("half a file")
+    an_hour_ago = time.time() - 3600
+    for path in stale:
+        os.utime(path, (an_hour_ago, an_hour_ago))
+    machine = open_cabinet(load_config(config), EPOCH)
+    machine.cabinet.credits.credits.close()
+    assert not any(path.exists() for path in stale)
+    assert fresh.exists()

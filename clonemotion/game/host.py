@@ -5,13 +5,16 @@ both start here."""
 from __future__ import annotations
 
 from datetime import datetime
+from pathlib import Path
 
+from clonemotion.atomicfile import remove_leftovers
 from clonemotion.game.cabinet import Cabinet, Purse, enabled_songs, song_length_s
 from clonemotion.game.credits import Credits
 from clonemotion.game.gestures import Gestures
 from clonemotion.game.machine import Machine
 from clonemotion.game.playlog import write_play
 from clonemotion.game.states import FLOW, SCREENS
+from clonemotion.songs.library import SONG_LIST_FILE
 
 
 def record_play(cabinet: Cabinet, now_s: float) -> None:
@@ -34,6 +37,11 @@ def open_cabinet(config, epoch: datetime, *, seed: int = 0, operator=None) -> Ma
     if operator is None:
         from clonemotion.game.operator import Operator as operator
     folder = config.path("songs.folder")
+    # what writes cut off by a power cut left beside the files the cabinet rewrites
+    settings_file = Path(config.source) if getattr(config, "source", None) else None
+    for written in (settings_file, folder / SONG_LIST_FILE):
+        if written is not None and written.is_file():
+            remove_leftovers(written)
     purse = Purse(Credits.open(config), epoch)
     problems: list[str] = []
     cabinet = Cabinet(config, folder, enabled_songs(folder, problems), purse, seed=seed,
