@@ -27,3 +27,18 @@ def corpus() -> Path:
         pytest.skip("the real-data corpus is absent: put it at ../shared/corpus or set "
                     "CLONEMOTION_CORPUS")
     return found
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    """An offscreen OpenGL context (EGL; Mesa's llvmpipe in CI) for a module's drawing tests;
+    they skip, saying why, on a machine without one."""
+    from clonemotion.errors import DisplayError
+    from clonemotion.render.gl import standalone_context
+
+    try:
+        context = standalone_context()
+    except DisplayError as error:
+        pytest.skip(f"no offscreen OpenGL: {error}")
+    yield context
+    context.release()

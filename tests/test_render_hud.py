@@ -18,7 +18,6 @@ import pytest
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
 from clonemotion.kinematics.markers import MARKERS  # noqa: E402
-from clonemotion.render.gl import standalone_context  # noqa: E402
 from clonemotion.render.screens import AMBER, PLAYER, REFERENCE, SEEN, UNSEEN, Hud  # noqa: E402
 from clonemotion.render.view import FrameView  # noqa: E402
 from tests.make_hud_images import (  # noqa: E402
@@ -34,13 +33,6 @@ from tests.make_hud_images import (  # noqa: E402
 )
 
 W, H = REFERENCE_SIZE  # 640 x 360: small pictures keep the file fast
-
-
-@pytest.fixture(scope="module")
-def ctx():
-    context = standalone_context()
-    yield context
-    context.release()
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ import pytest
 
 from clonemotion.errors import DisplayError
 from clonemotion.kinematics.game import GAME_JOINTS
-from clonemotion.render.gl import framebuffer, release_framebuffer, standalone_context
+from clonemotion.render.gl import framebuffer, release_framebuffer
 from clonemotion.render.renderer import BACKGROUND, Renderer
 from clonemotion.render.scene import FACE, TARGET_M, camera, figure_slots, project
 from clonemotion.render.view import FLASH_S, GHOST_FADE_IN_M, FrameViewer
@@ -39,16 +39,6 @@ SIZE = (640, 360)  # the semantic checks' pictures: enough pixels on a face
 PELVIS = GAME_JOINTS.index("pelvis")
 MAD_LIMIT = 2.0
 OFF_LIMIT, OFF_FRACTION = 40, 0.01
-
-
-@pytest.fixture(scope="module")
-def ctx():
-    try:
-        context = standalone_context()
-    except DisplayError as error:  # no EGL on this machine: nothing here can run
-        pytest.skip(f"no offscreen OpenGL: {error}")
-    yield context
-    context.release()
 
 
 class Pictures:

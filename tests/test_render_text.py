@@ -13,19 +13,12 @@ import pytest
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
 from clonemotion.errors import DisplayError  # noqa: E402
-from clonemotion.render.gl import framebuffer, release_framebuffer, standalone_context  # noqa: E402
+from clonemotion.render.gl import framebuffer, release_framebuffer  # noqa: E402
 from clonemotion.render.overlay import Overlay  # noqa: E402
 from clonemotion.render.text import BOLD_FONT, REGULAR_FONT, Fonts, TextCache  # noqa: E402
 
 WIDTH, HEIGHT = 320, 120
 GOLD = (255, 214, 64)
-
-
-@pytest.fixture(scope="module")
-def ctx():
-    context = standalone_context()
-    yield context
-    context.release()
 
 
 @pytest.fixture(scope="module")
