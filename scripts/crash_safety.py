@@ -371,11 +371,11 @@ def main() -> int:
         started = time.perf_counter()
         report = soak(folder, args.kills, args.seed)
         elapsed = time.perf_counter() - started
-    print(f"crash_kills: {report['kills']} kills")
+    print(f"crash_kills: {report['kills']} x")
     for kind, count in report["writes"].items():
-        print(f"crash_writes_{kind}: {count} writes")
-    print(f"crash_leftover_temporary_files: {report['leftover_temporary_files']} files")
-    print(f"crash_problems: {len(report['problems'])} problems")
+        print(f"crash_writes_{kind}: {count} x")
+    print(f"crash_leftover_temporary_files: {report['leftover_temporary_files']} x")
+    print(f"crash_problems: {len(report['problems'])} x")
     print(f"crash_wall_time: {elapsed:.1f} s")
     for problem in report["problems"]:
         print(f"  {problem}")
