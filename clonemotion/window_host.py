@@ -29,10 +29,11 @@ from pathlib import Path
 from typing import Any
 
 from clonemotion.atomicfile import write_atomic
-from clonemotion.errors import CloneMotionError, DisplayError
+from clonemotion.errors import CloneMotionError
 from clonemotion.game.clock import GameTime, MusicClock
 from clonemotion.game.headless import due
 from clonemotion.game.machine import Machine
+from clonemotion.render.offscreen import write_png
 from clonemotion.tracking.camera import REDUCED_NOTE
 from clonemotion.tracking.frame import MarkerFrame
 from clonemotion.tracking.source import SourceStatus, StatusEvent
@@ -277,16 +278,6 @@ def shown_facts(view: Any, width: int, height: int) -> dict:
                      flashes=[{"marker": flash.marker, "text": flash.text}
                               for flash in dance.flashes])
     return facts
-
-
-def write_png(path: Path, rgb: Any) -> None:
-    """A picture ``(h, w, 3)`` RGB as a PNG file, replaced whole (never torn)."""
-    import cv2
-
-    ok, encoded = cv2.imencode(".png", rgb[..., ::-1])
-    if not ok:
-        raise DisplayError(f"{path}: the picture could not be encoded as PNG")
-    write_atomic(Path(path), encoded.tobytes())
 
 
 def _pygame_events() -> list:

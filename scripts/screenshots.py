@@ -17,8 +17,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from clonemotion.render.display import offscreen  # noqa: E402
+from clonemotion.render.offscreen import write_png  # noqa: E402
 from clonemotion.render.view import FrameViewer  # noqa: E402
-from clonemotion.window_host import write_png  # noqa: E402
 from tests.render_scenes import scene_machine  # noqa: E402
 
 SIZE = (1280, 720)

@@ -17,7 +17,7 @@ import cv2
 import moderngl
 import numpy as np
 
-from clonemotion.atomicfile import atomic_target, replace_atomic
+from clonemotion.atomicfile import atomic_target, write_atomic
 from clonemotion.errors import DisplayError, FileWriteError
 from clonemotion.render.gl import framebuffer, release_framebuffer, standalone_context
 from clonemotion.render.renderer import Overlay, Renderer
@@ -87,6 +87,18 @@ def _check_picture(rgb: np.ndarray, size: tuple[int, int] | None = None) -> np.n
     return picture
 
 
+def write_png(path: str | Path, rgb: np.ndarray) -> None:
+    """A picture ``(h, w, 3)`` uint8 RGB as a PNG file, replaced whole (never torn)."""
+    picture = _check_picture(rgb)
+    ok, encoded = cv2.imencode(".png", np.ascontiguousarray(picture[..., ::-1]))
+    if not ok:
+        raise DisplayError(f"OpenCV could not encode the picture {path} as PNG")
+    try:
+        write_atomic(path, encoded.tobytes())
+    except FileWriteError as error:
+        raise DisplayError(str(error)) from None
+
+
 class PngFrames:
     """Numbered PNG frames ``frame_000000.png``, ... in ``folder`` (made if missing), each
     written crash-safe: a cut-off run leaves whole frames only."""
@@ -108,15 +120,8 @@ class PngFrames:
 
     def write(self, rgb: np.ndarray) -> Path:
         """Write the next frame; returns its path."""
-        picture = _check_picture(rgb)
-        ok, encoded = cv2.imencode(".png", np.ascontiguousarray(picture[..., ::-1]))
-        if not ok:
-            raise DisplayError(f"OpenCV could not encode frame {self.count} as PNG")
         target = self.path(self.count)
-        try:
-            replace_atomic(target, lambda temporary: temporary.write_bytes(encoded.tobytes()))
-        except FileWriteError as error:
-            raise DisplayError(str(error)) from None
+        write_png(target, rgb)
         self.count += 1
         return target
 
