@@ -5,24 +5,16 @@ reader's error names the file."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
 
+from tests.project_scripts import load
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _fuzz():
-    spec = importlib.util.spec_from_file_location("fuzz", ROOT / "scripts" / "fuzz.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("fuzz", module)
-    spec.loader.exec_module(module)
-    return module
-
-
-FUZZ = _fuzz()
+FUZZ = load("fuzz")
 TARGETS = ["usb"] + [target.name for target in FUZZ.file_targets()]
 
 

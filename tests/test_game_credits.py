@@ -5,7 +5,6 @@ killed with SIGKILL at random moments loses no coin and makes no credit without 
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
@@ -18,6 +17,7 @@ from clonemotion.config import defaults, parse_config
 from clonemotion.errors import ConfigError, StoreError
 from clonemotion.game.credits import CoinMode, CreditRules, Credits
 from clonemotion.game.store import Balance, Store
+from tests.project_scripts import load
 
 ROOT = Path(__file__).resolve().parents[1]
 CET = timezone(timedelta(hours=1))
@@ -331,16 +331,9 @@ def test_rules_made_in_code_are_checked_too(changes):
 
 # -- the power cut ---------------------------------------------------------------------------
 
-def _power_cut():
-    spec = importlib.util.spec_from_file_location("power_cut", ROOT / "scripts/power_cut.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.mark.skipif(sys.platform == "win32", reason="SIGKILL is POSIX")
 def test_a_process_killed_at_random_moments_loses_no_coin(tmp_path):
-    report = _power_cut().soak(tmp_path, kills=50, seed=2026)
+    report = load("power_cut").soak(tmp_path, kills=50, seed=2026)
     assert report["problems"] == []
     assert report["kills"] == 50
     # the test proves something only if coins and games went in across the kills
@@ -349,7 +342,7 @@ def test_a_process_killed_at_random_moments_loses_no_coin(tmp_path):
 
 
 def test_the_power_cut_check_sees_a_lost_coin_and_a_credit_without_coins(tmp_path):
-    module = _power_cut()
+    module = load("power_cut")
     path = tmp_path / "cabinet.sqlite"
     credits = Credits(Store(path), pay(coins_per_credit=module.COINS_PER_CREDIT))
     returned = {credits.insert_coin(FIRST_COIN).coin_id for _ in range(2)}

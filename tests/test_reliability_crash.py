@@ -5,23 +5,14 @@ that was committed, and each file is its old version or its new one, byte for by
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
+
+from tests.project_scripts import load
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _crash_safety():
-    spec = importlib.util.spec_from_file_location("crash_safety",
-                                                  ROOT / "scripts" / "crash_safety.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("crash_safety", module)
-    spec.loader.exec_module(module)
-    return module
-
-
-CRASH = _crash_safety()
+CRASH = load("crash_safety")
 
 
 def test_killing_the_writer_at_random_loses_nothing_and_tears_no_file(tmp_path):

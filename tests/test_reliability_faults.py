@@ -7,26 +7,17 @@ it did not see, reconnects within a second of the replug and ends the song with 
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import sys
 from pathlib import Path
 
 import pytest
 
 from clonemotion.evaluate.judge import Tier
+from tests.project_scripts import load
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _faults():
-    spec = importlib.util.spec_from_file_location("faults", ROOT / "scripts" / "faults.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("faults", module)
-    spec.loader.exec_module(module)
-    return module
-
-
-FAULTS = _faults()
+FAULTS = load("faults")
 
 
 @pytest.fixture(scope="module")

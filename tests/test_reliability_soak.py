@@ -5,8 +5,6 @@ by less than 5 MB, and no file descriptor or GL object is left behind."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 import tracemalloc
 from pathlib import Path
 
@@ -14,19 +12,12 @@ import numpy as np
 
 from clonemotion.tracking.c3d import write_marker_c3d
 from clonemotion.tracking.frame import MarkerFrame
+from tests.project_scripts import load
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _soak():
-    spec = importlib.util.spec_from_file_location("soak", ROOT / "scripts" / "soak.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("soak", module)
-    spec.loader.exec_module(module)
-    return module
-
-
-SOAK = _soak()
+SOAK = load("soak")
 
 
 def test_simulated_minutes_of_the_cabinet_leak_no_memory_fds_or_gl_objects(tmp_path):
