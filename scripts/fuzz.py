@@ -533,25 +533,10 @@ def _plain_body() -> bytes:
 
 
 def _cameras_seed() -> bytes:
-    from datetime import UTC, datetime
+    from clonemotion.tracking.camera_calibration import camera_calibration_text
+    from tests.camera_scenes import BOARD, DATE, calibrated_cameras
 
-    from scipy.spatial.transform import Rotation
-
-    from clonemotion.tracking.camera_calibration import CalibratedCamera, camera_calibration_text
-    from clonemotion.tracking.camera_model import CameraModel
-    from clonemotion.tracking.charuco import BoardSpec
-
-    date = datetime(2026, 12, 16, 22, 0, tzinfo=UTC)
-    found = []
-    for index, (name, source, yaw) in enumerate((("left", 0, 20.0),
-                                                 ("right", "/dev/video2", -25.0))):
-        rotation = Rotation.from_euler("xy", [30.0, yaw], degrees=True).as_matrix()
-        model = CameraModel(name, (640, 480),
-                            np.array([[611.3, 0.0, 321.7], [0.0, 609.9, 240.2], [0, 0, 1]]),
-                            np.array([-0.11, 0.04, 0.001, -0.0007, 0.0]), rotation,
-                            np.array([0.1 * index, -1.2, 2.9]))
-        found.append(CalibratedCamera(model, source, 0.12 + index / 100, 0.2, 18 + index, date))
-    return camera_calibration_text(found, BoardSpec(), date).encode()
+    return camera_calibration_text(calibrated_cameras(), BOARD, DATE).encode()
 
 
 def _read_cameras(path: Path) -> object:

@@ -12,11 +12,15 @@ Shapes: markers ``(n, 3)`` metres (NaN: not drawn), pixels ``(n, 2)``, images ``
 from __future__ import annotations
 
 from dataclasses import dataclass
+from datetime import UTC, datetime
 
 import cv2
 import numpy as np
+from scipy.spatial.transform import Rotation
 
+from clonemotion.tracking.camera_calibration import CalibratedCamera
 from clonemotion.tracking.camera_model import CameraModel
+from clonemotion.tracking.charuco import BoardSpec
 
 WIDTH, HEIGHT = 640, 480
 MARKER_RADIUS_M = 0.01  # a 2 cm marker
@@ -172,3 +176,25 @@ def pipeline_trial(positions_m: np.ndarray, rate_hz: float, cameras, *, seed: in
     accuracy = labeling_accuracy(np.array(assignments), truths)[0]
     return PipelineTrial(np.concatenate(errors), ghosts, accuracy, np.array(marker_errors),
                          np.array(counts))
+
+
+# -- a calibration file's cameras ------------------------------------------------------------
+
+DATE = datetime(2026, 12, 16, 22, 0, tzinfo=UTC)
+BOARD = BoardSpec()
+
+
+def calibrated_cameras() -> list[CalibratedCamera]:
+    """Two calibrated cameras of a cabinet (a lens each, 30 degrees down, turned 20 and -25
+    degrees) as a calibration file would hold them."""
+    found = []
+    for index, (name, source, yaw) in enumerate((("left", 0, 20.0),
+                                                 ("right", "/dev/video2", -25.0))):
+        rotation = Rotation.from_euler("xy", [30.0, yaw], degrees=True).as_matrix()
+        model = CameraModel(name, (640, 480),
+                            np.array([[611.3, 0.0, 321.7], [0.0, 609.9, 240.2], [0, 0, 1]]),
+                            np.array([-0.11, 0.04, 0.001, -0.0007, 0.0]), rotation,
+                            np.array([0.1 * index, -1.2, 2.9]))
+        found.append(CalibratedCamera(model, source, 0.12 + index / 100, 0.2, 18 + index,
+                                      DATE))
+    return found

@@ -5,42 +5,22 @@ ValueError or IndexError)."""
 from __future__ import annotations
 
 import tomllib
-from datetime import UTC, datetime
 
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from scipy.spatial.transform import Rotation
 
 from clonemotion.errors import CalibrationError, FileWriteError
 from clonemotion.tracking.camera_calibration import (
-    CalibratedCamera,
     camera_calibration_text,
     parse_camera_calibration,
     read_camera_calibration,
     read_camera_calibration_file,
     write_camera_calibration,
 )
-from clonemotion.tracking.camera_model import CameraModel
-from clonemotion.tracking.charuco import BoardSpec
-
-DATE = datetime(2026, 12, 16, 22, 0, tzinfo=UTC)
-BOARD = BoardSpec()
-
-
-def cameras() -> list[CalibratedCamera]:
-    found = []
-    for index, (name, source, yaw) in enumerate((("left", 0, 20.0),
-                                                 ("right", "/dev/video2", -25.0))):
-        rotation = Rotation.from_euler("xy", [30.0, yaw], degrees=True).as_matrix()
-        model = CameraModel(name, (640, 480),
-                            np.array([[611.3, 0.0, 321.7], [0.0, 609.9, 240.2], [0, 0, 1]]),
-                            np.array([-0.11, 0.04, 0.001, -0.0007, 0.0]), rotation,
-                            np.array([0.1 * index, -1.2, 2.9]))
-        found.append(CalibratedCamera(model, source, 0.12 + index / 100, 0.2, 18 + index,
-                                      DATE))
-    return found
+from tests.camera_scenes import BOARD, DATE
+from tests.camera_scenes import calibrated_cameras as cameras
 
 
 def test_written_file_reads_back_every_number_exactly(tmp_path) -> None:
