@@ -42,6 +42,11 @@ other full-body take is in the corpus.
 Figures: ``body_joint_error[_skin].tennis_serve`` (cm, goal <= 8; a simple analytic solver
 measured 12.4 against the skin markers) with one per truth joint and per half;
 ``body_joint_error[_skin].tennis_2players_{derrick,viktor}``;
+``body_joint_error_skin.tennis_serve.exact_joint_centres`` what a pose exactly on the joint
+centres scores against the skin markers, and ``body_joint_error[_skin].tennis_serve.given_true_
+pelvis_and_heading`` the reconstruction's limbs hung from the true pelvis and heading: the two
+bounds of what any five-marker solver of joint centres can score against the skin markers (the
+second still misses the skin goal of 8 cm by a hair: that goal asks for a trunk nearly exact);
 ``body_calibration_segment_error[_skin].tennis_<segment>`` (%, goal <= 5) the calibration of
 the tennis take against the segment lengths between joint centres (and between skin markers;
 the shoulder width of a Body is the game's acromion-to-acromion width, which the shoulder
@@ -167,8 +172,9 @@ def tennis_take(corpus: Path, file: Path = TENNIS, player: str = "Derrick"
                 ) -> dict[str, np.ndarray] | None:
     """One player of a Plug-in-Gait take: ``t_s`` (F,), ``markers`` (F, 5, 3) in the game
     frame, the truth ``(F, 3)`` per joint of :data:`TRUTH_JOINTS` as skin markers (``truth``)
-    and as joint centres (``centres``), and segment lengths measured both ways (``measured``,
-    ``measured_centres``); None when the corpus lacks the take."""
+    and as joint centres (``centres``), segment lengths measured both ways (``measured``,
+    ``measured_centres``) and the true heading: the horizontal unit hip line (``right``,
+    ``(F, 3)``); None when the corpus lacks the take."""
     path = corpus / file
     if not path.is_file():
         return None
@@ -216,9 +222,11 @@ def tennis_take(corpus: Path, file: Path = TENNIS, player: str = "Derrick"
         "shoulder_width_m": length(centres["LSJC"], centres["RSJC"]),
         "hip_width_m": length(centres["LHJC"], centres["RHJC"]),
     }
+    hip_line = centres["RHJC"] - centres["LHJC"]
+    hip_line[:, 1] = 0.0
     return {"t_s": np.arange(len(game)) / rate_hz, "markers": markers, "truth": truth,
             "centres": joint_centre, "measured": {k: float(v) for k, v in measured.items()},
-            "measured_centres": measured_centres}
+            "measured_centres": measured_centres, "right": _unit(hip_line)}
 
 
 def calibrate_take(take: dict) -> object:
@@ -234,12 +242,32 @@ def take_errors(take: dict, truth: str = "centres", frames: slice = slice(None)
                 ) -> dict[str, float]:
     """Mean distance (m) from each truth joint of :data:`TRUTH_JOINTS` (``truth``: ``centres``
     or the skin markers, ``truth``) to its reconstruction, over ``frames``."""
-    from clonemotion.body.reconstruct import J, reconstruct
+    from clonemotion.body.reconstruct import reconstruct
 
     poses = reconstruct(calibrate_take(take), take["t_s"], take["markers"])
-    return {name: float(np.linalg.norm(poses.positions_m[frames, J[name]]
+    return pose_errors(take, poses.positions_m, truth, frames)
+
+
+def pose_errors(take: dict, positions_m: np.ndarray, truth: str = "centres",
+                frames: slice = slice(None)) -> dict[str, float]:
+    """:func:`take_errors` of game-skeleton positions ``(F, 22, 3)``."""
+    from clonemotion.body.reconstruct import J
+
+    return {name: float(np.linalg.norm(positions_m[frames, J[name]]
                                        - take[truth][name][frames], axis=1).mean())
             for name in TRUTH_JOINTS}
+
+
+def given_true_trunk(take: dict) -> np.ndarray:
+    """The reconstruction's limbs hung from the true pelvis and heading (the hip joint
+    centres' midpoint and horizontal line): positions ``(F, 22, 3)``. What these miss is what
+    the shoulder, elbow and knee estimates cost on their own."""
+    from clonemotion.body import reconstruct as rec
+
+    setup = rec._Setup.of(calibrate_take(take))
+    markers, right = take["markers"], take["right"]
+    head, ankles = rec._marker_joints(setup, markers, right)
+    return rec._skeleton(setup, markers, right, head, ankles, take["centres"]["pelvis"])
 
 
 def run(corpus: Path) -> list[Figure]:
@@ -274,7 +302,17 @@ def run(corpus: Path) -> list[Figure]:
                     errors = take_errors(one, truth, frames)
                     figures.append(Figure(f"body_joint_error{suffix}.{label}.{part}",
                                           100 * float(np.mean(list(errors.values()))), "cm"))
+                errors = pose_errors(one, given_true_trunk(one), truth)
+                figures.append(Figure(f"body_joint_error{suffix}.{label}.given_true_pelvis_"
+                                      "and_heading", 100 * float(np.mean(list(errors.values()))),
+                                      "cm"))
     if take is not None:
+        # What a reconstruction that put every joint exactly on its centre would score against
+        # the skin markers.
+        floor_m = np.mean([np.linalg.norm(take["centres"][name] - take["truth"][name],
+                                          axis=1).mean() for name in TRUTH_JOINTS])
+        figures.append(Figure("body_joint_error_skin.tennis_serve.exact_joint_centres",
+                              100 * float(floor_m), "cm"))
         calibration = calibrate_take(take)
         for key, suffix in (("measured_centres", ""), ("measured", "_skin")):
             for segment, value in take[key].items():

@@ -11,7 +11,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from benchmarks.body import TRUTH_JOINTS, _body_of, take_errors, tennis_take
+from benchmarks.body import (
+    TRUTH_JOINTS,
+    _body_of,
+    given_true_trunk,
+    pose_errors,
+    take_errors,
+    tennis_take,
+)
 from clonemotion.body import POSTURES, Posture, calibrate, calibration_of_body, calibration_pose
 from clonemotion.body.reconstruct import (
     HELD,
@@ -117,6 +124,30 @@ def test_the_real_tennis_serve_is_reconstructed_within_what_was_measured(corpus)
     # Against the skin markers themselves (the pelvis markers 9 cm above the hip joints):
     # measured 9.1 cm.
     assert np.mean(list(take_errors(take, "truth").values())) < 0.095
+
+
+def test_the_limbs_hung_from_the_true_trunk_measure_what_the_trunk_costs(corpus):
+    # The benchmark's ceiling figures: the same limbs hung from the true pelvis and heading
+    # (measured 5.6 cm against joint centres, 8.0 against the skin markers), and the skin
+    # figure of a pose exactly on the joint centres (6.0 cm).
+    take = tennis_take(corpus)
+    if take is None:
+        pytest.skip("the corpus lacks c3d/kinematics_tennis_serve.c3d")
+    positions = given_true_trunk(take)
+    assert np.isfinite(positions).all()
+    assert np.allclose(positions[:, J["pelvis"]], take["centres"]["pelvis"])
+    hip_line = positions[:, J["right_hip"]] - positions[:, J["left_hip"]]
+    hip_line[:, 1] = 0.0
+    along = np.einsum("fi,fi->f", hip_line / np.linalg.norm(hip_line, axis=1, keepdims=True),
+                      take["right"])
+    assert np.median(along) > np.cos(np.radians(3.0))  # the hips tilt with the trunk
+    given = pose_errors(take, positions, "centres")
+    assert np.mean(list(given.values())) < np.mean(list(take_errors(take, "centres").values()))
+    assert 0.05 < np.mean(list(pose_errors(take, positions, "truth").values())) < 0.09
+    exact = {name: take["centres"][name] for name in TRUTH_JOINTS}
+    floor_m = np.mean([np.linalg.norm(exact[name] - take["truth"][name], axis=1).mean()
+                       for name in TRUTH_JOINTS])
+    assert 0.05 < floor_m < 0.07
 
 
 def test_joint_centres_of_the_tennis_take_sit_where_anatomy_has_them(corpus):

@@ -198,22 +198,35 @@ def _smooth_batch(raw: np.ndarray, previous: np.ndarray | None) -> np.ndarray:
 
 # --- stages 3-6: the skeleton -----------------------------------------------------------------
 
+_SIDES = np.array([-1.0, 1.0])[None, :, None]  # left, right
+
+
 def _solve(setup: _Setup, markers: np.ndarray, right_smoothed: np.ndarray) -> np.ndarray:
     """Joint positions ``(F, 22, 3)`` from held markers ``(F, 5, 3)`` and the smoothed right
     axis ``(F, 3)``."""
-    body, offsets = setup.calibration.body, setup.calibration.offsets
-    posture = setup.calibration.posture
-    frames = len(markers)
     right = _unit(right_smoothed, setup.facing_right)
+    head, ankles = _marker_joints(setup, markers, right)
+    return _skeleton(setup, markers, right, head, ankles, _pelvis(setup, head, ankles, right))
+
+
+def _marker_joints(setup: _Setup, markers: np.ndarray, right: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Stage 3: the head joint ``(F, 3)`` and the ankles ``(F, 2, 3)`` (left, right), the
+    markers less their offsets in the body frame of the unit right axis ``(F, 3)``."""
+    offsets = setup.calibration.offsets
     forward = np.cross(UP, right)
-    out = np.empty((frames, len(GAME_JOINTS), 3))
-
     head = markers[:, HEAD] - offsets.head_up_m * UP - offsets.head_forward_m * forward
-    side = np.array([-1.0, 1.0])[None, :, None]  # left, right
     foot_offset = (offsets.foot_up_m * UP + offsets.foot_forward_m * forward)[:, None] \
-        + offsets.foot_out_m * side * right[:, None]
-    ankles = markers[:, [LEFT_FOOT, RIGHT_FOOT]] - foot_offset  # (F, 2, 3)
+        + offsets.foot_out_m * _SIDES * right[:, None]
+    return head, markers[:, [LEFT_FOOT, RIGHT_FOOT]] - foot_offset
 
+
+def _pelvis(setup: _Setup, head: np.ndarray, ankles: np.ndarray, right: np.ndarray
+            ) -> np.ndarray:
+    """Stage 4: the pelvis ``(F, 3)`` from the head joint, the ankles and the right axis."""
+    body, posture = setup.calibration.body, setup.calibration.posture
+    forward = np.cross(UP, right)
+    side = _SIDES
     # Pelvis: one trunk length (spine + neck + head) from the head joint. Across: in front of
     # the head by the standing posture's plumb offset, and drawn toward the supporting feet
     # (``BALANCE`` of the head's offset from them); its height then follows from the trunk
@@ -244,7 +257,19 @@ def _solve(setup: _Setup, markers: np.ndarray, right_smoothed: np.ndarray) -> np
     drop = -to_ankle[..., 1] - np.sqrt(np.maximum(reach_m ** 2 - flat_sq, 0.0))
     drop = np.maximum(np.where(standing, drop, 0.0).max(axis=1), 0.0)
     pelvis[:, 1] -= drop
+    return pelvis
 
+
+def _skeleton(setup: _Setup, markers: np.ndarray, right: np.ndarray, head: np.ndarray,
+              ankles: np.ndarray, pelvis: np.ndarray) -> np.ndarray:
+    """Stages 5 and 6: joint positions ``(F, 22, 3)`` hung from the pelvis ``(F, 3)``, given
+    the held markers, the unit right axis and the marker joints. (The benchmark also hangs
+    them from the true pelvis and heading, to measure what the limbs alone cost.)"""
+    body, posture = setup.calibration.body, setup.calibration.posture
+    frames = len(markers)
+    forward = np.cross(UP, right)
+    side = _SIDES
+    out = np.empty((frames, len(GAME_JOINTS), 3))
     up_trunk = _unit(head - pelvis, UP)
     out[:, J["pelvis"]] = pelvis
     out[:, J["spine"]] = pelvis
