@@ -44,9 +44,10 @@ measured 12.4 against the skin markers) with one per truth joint and per half;
 ``body_joint_error[_skin].tennis_2players_{derrick,viktor}``;
 ``body_joint_error_skin.tennis_serve.exact_joint_centres`` what a pose exactly on the joint
 centres scores against the skin markers, and ``body_joint_error[_skin].tennis_serve.given_true_
-pelvis_and_heading`` the reconstruction's limbs hung from the true pelvis and heading: the two
-bounds of what any five-marker solver of joint centres can score against the skin markers (the
-second still misses the skin goal of 8 cm by a hair: that goal asks for a trunk nearly exact);
+pelvis_and_heading`` the reconstruction's limbs hung from the true pelvis and heading: what a
+perfect solver of joint centres scores against the skin markers (6.0 cm), and what this one's
+shoulders, elbows and knees score with a perfect trunk (8.0 cm, the skin goal: that goal asks
+for a trunk nearly exact from five markers);
 ``body_calibration_segment_error[_skin].tennis_<segment>`` (%, goal <= 5) the calibration of
 the tennis take against the segment lengths between joint centres (and between skin markers;
 the shoulder width of a Body is the game's acromion-to-acromion width, which the shoulder
