@@ -27,8 +27,9 @@ Each play is checked (:func:`check_play`): nothing raised; the song ended normal
 result; while the tracker was blind (unplugged, frozen past the source's one second of
 silence, blacked out) a tracker status line was on the screen, and it was gone once the tracker
 was back; every key posture whose judging window lay wholly inside a blind stretch was
-"unseen" (never a Miss), and every key wholly in seen time was judged; after a replug the
-source was connected again within 1 s.
+"unseen" (never a Miss), every key wholly in seen time was judged, and every key clear of the
+faults (more than a second after each) was Perfect or Good, as the dancer earns without them;
+after a replug the source was connected again within 1 s.
 
     .venv/bin/python scripts/faults.py --schedules 200 --seed 1
 
@@ -606,11 +607,15 @@ def check_play(record: Play) -> list[str]:
         if not connected or connected[0] - replug > RECONNECT_LIMIT_S:
             problems.append(f"{name}: not connected again within {RECONNECT_LIMIT_S:g} s of "
                             f"the replug at {replug:.2f} s")
-    # judging: keys wholly inside a blind stretch are unseen, keys in seen time are judged
+    # judging: keys wholly inside a blind stretch are unseen, keys in seen time are judged,
+    # and keys clear of every fault are judged as the faithful dancer earns (a fault leaves
+    # no lasting harm: no labels swapped, no marker lost for good)
     window = record.window_s
     music = [(start - record.zero_s, end - record.zero_s, fault)
              for start, end, fault in blind_stretches(record)]
     grace_s = RECONNECT_LIMIT_S + 2 * TICK_S
+    entered = record.entered_s - record.zero_s
+    faults = [(entered + f.start_s, entered + f.end_s + grace_s) for f in record.schedule.faults]
     for flash in record.flashes:
         low, high = flash.t_s - window, flash.t_s + window
         inside = any(start <= low and high <= end for start, end, _ in music)
@@ -620,6 +625,10 @@ def check_play(record: Play) -> list[str]:
                             f"{flash.tier.title}")
         if not touched and flash.tier is Tier.UNSEEN:
             problems.append(f"{name}: the key at {flash.t_s:.2f} s, in seen time, was unseen")
+        clear = not any(low < end and start < high for start, end in faults)
+        if clear and flash.tier not in (Tier.PERFECT, Tier.GOOD):
+            problems.append(f"{name}: the {flash.joint} at {flash.t_s:.2f} s, clear of the "
+                            f"faults, was judged {flash.tier.title} ({flash.text})")
     return problems
 
 

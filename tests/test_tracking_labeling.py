@@ -310,3 +310,101 @@ def test_after_a_break_in_the_stream_the_markers_are_labelled_where_they_are(dan
     frames, assignments = run(Labeler(RATE_HZ, seed=positions[0]), clouds)
     assert labeling_accuracy(assignments, truth)[0] == 1.0
     assert not frames[200].estimated.any()
+
+
+# --- pairs that meet, feet that hide each other, a player found again after the dark ---------
+
+def standing_pose() -> np.ndarray:
+    """Head, hands, feet of a player standing for calibration, facing -Z (left at -X)."""
+    from clonemotion.body import calibration_pose
+    from clonemotion.kinematics import Body
+
+    return calibration_pose(Body.from_stature(1.70))[1]
+
+
+def test_hands_that_meet_in_a_clap_leave_it_on_their_own_sides():
+    # The hands come together from the sides at 1.2 m/s, touch for a moment and go back: the
+    # filter, which expects them to go on, would send each on to the other's side.
+    pose = standing_pose()
+    t_s = np.arange(90) / RATE_HZ
+    positions = np.tile(pose, (len(t_s), 1, 1))
+    left, right = MARKERS.index("left_hand"), MARKERS.index("right_hand")
+    centre = 0.5 * (pose[left] + pose[right])
+    half_m = 0.5 * np.linalg.norm(pose[right] - pose[left])
+    # half the distance between them: down to 5 mm at frame 40, and back
+    apart_m = np.maximum(half_m * np.abs(t_s - t_s[40]) / t_s[40], 0.005)
+    positions[:, left] = centre - apart_m[:, None] * [1.0, 0.0, 0.0]
+    positions[:, right] = centre + apart_m[:, None] * [1.0, 0.0, 0.0]
+    scrambled = scramble(t_s, positions, np.ones((len(t_s), 5), bool), seed=12)
+    labeler = Labeler(RATE_HZ, seed=pose)
+    frames, assignments = run(labeler, scrambled.clouds)
+    apart = int(np.flatnonzero((np.arange(len(t_s)) > 40) & (2 * apart_m > 0.1))[0])
+    assert labeling_accuracy(assignments[apart:], scrambled.truth[apart:])[0] == 1.0
+    assert frames[-1].positions_m[left][0] < frames[-1].positions_m[right][0]
+
+
+def test_feet_hidden_together_as_they_meet_come_back_on_their_own_sides():
+    # The left foot slides 40 cm toward the right one at 2 m/s and stops beside it; a camera
+    # loses both as one hides the other. On its prediction the moving foot would pass the
+    # standing one and take its point.
+    pose = standing_pose()
+    t_s = np.arange(90) / RATE_HZ
+    left, right = MARKERS.index("left_foot"), MARKERS.index("right_foot")
+    stop_x = pose[right, 0] - 0.06
+    positions = np.tile(pose, (len(t_s), 1, 1))
+    positions[:, left, 0] = np.minimum(stop_x - 0.4 + 2.0 * np.maximum(t_s - 0.3, 0.0), stop_x)
+    stopped = int(np.flatnonzero(positions[:, left, 0] >= stop_x)[0])
+    visible = np.ones((len(t_s), 5), bool)
+    visible[stopped - 1:stopped + 4, [left, right]] = False
+    shown = positions.copy()
+    shown[~visible] = np.nan
+    scrambled = scramble(t_s, shown, visible, seed=13)
+    labeler = Labeler(RATE_HZ, seed=positions[0])
+    frames, assignments = run(labeler, scrambled.clouds)
+    back = stopped + 4
+    assert all(frame.visible.all() for frame in frames[back:])
+    assert labeling_accuracy(assignments[back:], scrambled.truth[back:])[0] == 1.0
+
+
+def test_after_a_second_in_the_dark_the_head_is_not_taken_for_a_raised_hand():
+    # Every marker is lost for a second while the player steps half a metre to the right and
+    # raises both hands to head height, 40 cm either side of it: the left hand is then about
+    # where the head was in the room.
+    pose = standing_pose()
+    t_s = np.arange(120) / RATE_HZ
+    step = np.clip((t_s - 0.4) / 0.8, 0.0, 1.0)[:, None] * [0.5, 0.0, 0.0]
+    positions = np.tile(pose, (len(t_s), 1, 1)) + step[:, None, :]
+    head = MARKERS.index("head")
+    for hand, out_m in (("left_hand", -0.4), ("right_hand", 0.4)):
+        positions[72:, MARKERS.index(hand)] = positions[72:, head] + [out_m, 0.0, 0.0]
+    visible = np.ones((len(t_s), 5), bool)
+    visible[12:72] = False
+    shown = positions.copy()
+    shown[~visible] = np.nan
+    scrambled = scramble(t_s, shown, visible, seed=14)
+    labeler = Labeler(RATE_HZ, seed=pose)
+    frames, assignments = run(labeler, scrambled.clouds)
+    back = 72 + labeler.options.confirm_frames
+    assert all(frame.visible.all() for frame in frames[back:])
+    assert labeling_accuracy(assignments[back:], scrambled.truth[back:])[0] == 1.0
+
+
+@pytest.mark.parametrize(("name", "minimum"), [("cmu_143_34.bvh", 0.95),
+                                               ("bandai_dance-short_normal_001.bvh", 0.98)])
+def test_the_real_dances_that_clap_and_cross_keep_their_hands_apart(corpus, name, minimum):
+    # The chicken dance claps its hands and holds them together at the face (measured 76 % of
+    # the labels right before hands that met were parted by the body's sides, 96.7 % after);
+    # the Bandai dance swapped its hands for 5 s after they passed 7 cm apart (95.6 %, 99.2 %
+    # once hidden markers slow down and time with the hands near each other stops counting).
+    from clonemotion.kinematics.markers import markers_from_positions
+    from clonemotion.motion import map_to_game, read_bvh
+
+    path = corpus / "bvh" / name
+    if not path.is_file():
+        pytest.skip(f"{path} is not in this copy of the corpus")
+    motion = map_to_game(read_bvh(path, drop_first_frame=name.startswith("cmu")).motion).motion
+    positions = markers_from_positions(motion.skeleton, motion.positions_m)
+    t_s = np.arange(len(positions)) / motion.fps
+    trial = labeling_trial(t_s, positions, seed=0)
+    _, assignments = run(Labeler(motion.fps, seed=positions[0]), trial.clouds)
+    assert labeling_accuracy(assignments, trial.truth)[0] > minimum

@@ -17,14 +17,20 @@ and alike, so each track carries one 2 × 2 covariance of position and velocity)
    when the next sample says the point was a ghost (both samples scored together: a small
    multi-hypothesis step).
    A marker coasting for at most ``max_predict_s`` is reported at its predicted position with
-   ``estimated`` set (live gap filling); beyond that it is *lost*: reported invisible, and it
-   no longer gates points.
+   ``estimated`` set (live gap filling), slowing down after its first missed sample as a limb
+   does at the end of a move; beyond that it is *lost*: reported invisible, and it no longer
+   gates points.
+   Two hands (two feet) that meet are one blur to the filters: once they part, side by side,
+   the body's sides say which is which (a clap, hands at the face, feet brought together go
+   back to their own sides). Two feet hidden together while close count as met.
 4. **Re-acquire** lost markers, and markers coasting now, from *candidates*: unassigned points
    that persisted for ``confirm_frames`` samples, each close to the last (ghosts come and go,
    markers stay); a coasting marker only from a candidate within reach of where it was last
    seen. A candidate must fit the body: the head well above the feet and over them, the feet
    near the floor and under the head, the hands within reach of the head, and left and right
    on their side of the body's lateral axis (kept from the seed pose and the tracked markers).
+   After every marker was lost, each is looked for where it was on the body, not in the room:
+   where it was last seen, moved as far as the feet (the two lowest candidates) moved.
 
 Limits: two markers that meet (the wrists in a clap) are one point for a moment; which leaves
 to which side is then a guess from their velocities, and a wrong guess swaps them until one is
@@ -60,6 +66,7 @@ HEAD, LEFT_HAND, RIGHT_HAND, LEFT_FOOT, RIGHT_FOOT = range(len(MARKERS))
 _NO_POINT = 1e9  # cost of a forbidden pairing (linear_sum_assignment takes no infinities)
 _BODY_CHECK_EVERY = 10  # samples between checks of the body's axis and the hands' sides
 _BREAK_REACH_M = 0.3  # after a break in the stream, how far from where it was a marker may be
+_PAIRS = ((LEFT_HAND, RIGHT_HAND), (LEFT_FOOT, RIGHT_FOOT))
 
 
 @dataclass(frozen=True)
@@ -80,15 +87,25 @@ class LabelingOptions:
     doubt_d2: float = 9.0  # a point this far out (squared sigmas) may be a ghost
     backup_margin: float = 2.0  # how much better (-2 log density) the state without it must be
     max_predict_s: float = 0.1  # longest occlusion filled by prediction (marked estimated)
+    coast_slowing_s: float = 0.05  # time constant of a hidden marker's slowing down
     confirm_frames: int = 3  # samples a new point must persist before it may become a marker
     candidate_gate_m: float = 0.3  # how far a candidate point may move between samples
     max_speed_m_s: float = 15.0  # fastest a marker moves (a racket hand: 13.5 m/s)
     seed_speed_m_s: float = 3.0  # how fast a marker may be moving when the labels are seeded
-    # Hands on each other's side of the body for this long more than on their own sides are
-    # taken as swapped labels (the real dances cross arms for at most 0.85 s at a time): a
-    # swap after a clap or a fast cross is undone.
+    # Hands on each other's side of the body for this long more than on their own sides (time
+    # with them near each other does not count) are taken as swapped labels (the real dances
+    # cross arms for at most 0.85 s at a time): a swap after a clap or a fast cross is undone.
     swap_after_s: float = 2.5
     swap_margin_m: float = 0.15  # how far past each other the hands count as crossed
+    # Two hands (two feet) this close are one blur to the filter: which is which when they part
+    # is then decided by the body's sides once they are ``part_m`` apart (a clap, the hands
+    # touching at the face, the feet brought together: they go back to their own sides).
+    touch_m: float = 0.05
+    part_m: float = 0.08
+    # Two feet hidden at once this close count as met: one foot hid the other from a camera,
+    # and the filter's guesses of where they went cross (the hands, hidden together, may be
+    # crossed on the chest: for them this is no sign).
+    hidden_feet_touch_m: float = 0.12
 
     @classmethod
     def from_config(cls, config) -> LabelingOptions:
@@ -193,6 +210,7 @@ class Labeler:
         self._recent: list[np.ndarray] = []  # the last clouds, while waiting for a seed
         self._samples = 0
         self._crossed_s = 0.0  # how much longer the hands were on the wrong sides than not
+        self._touched = [False] * len(_PAIRS)  # the pair met and has not parted since
         self.assignment = np.full(count, -1)
         if seed is not None:
             self.reset(seed)
@@ -214,6 +232,7 @@ class Labeler:
         self._tracked = known.tolist()
         self._backups = {}
         self._candidates = []
+        self._touched = [False] * len(_PAIRS)
         # the body's right from the feet (the hands of a seed may be crossed, or wrong)
         feet_only = known & np.array([False, False, False, True, True])
         lateral = _lateral_from(seed, feet_only)
@@ -246,7 +265,14 @@ class Labeler:
             dt = 1.0 / self.rate_hz
         self._last_t = cloud.t_s
         self._dt = dt
+        # A marker hidden for more than a sample slows down as a limb does at the end of a move
+        # (a foot landing, a hand at the turn): running on at full speed, two hidden feet
+        # coming together pass through each other and come back with their labels swapped.
+        slowing = math.exp(-dt / self.options.coast_slowing_s)
         for track in self._tracks:
+            if track.missed_s > 0:
+                v = track.velocity
+                v[0], v[1], v[2] = v[0] * slowing, v[1] * slowing, v[2] * slowing
             track.predict(dt)
         if dt > self.options.max_predict_s:
             # A break in the stream: the motion before it says nothing of where the markers
@@ -269,9 +295,10 @@ class Labeler:
                     self._tracked[i] = False
         if self._candidates or -1 in taken:
             self._reacquire(points, taken)
+        self._part_by_sides(taken)
         self._samples += 1
         if self._samples % _BODY_CHECK_EVERY == 0:
-            self._check_sides(dt * _BODY_CHECK_EVERY)
+            self._check_sides(dt * _BODY_CHECK_EVERY, taken)
         self.assignment = np.array(taken)
         visible = [t >= 0 or tracked for t, tracked in zip(taken, self._tracked)]
         # a labelled marker is where its point was; a coasting one where it is predicted
@@ -367,7 +394,39 @@ class Labeler:
                 costs[i] = row[best]
                 variances[i] = variance
 
-    def _check_sides(self, since_s: float) -> None:
+    def _part_by_sides(self, taken: list[int]) -> None:
+        """A pair of tracks that met (``touch_m``, or two feet hidden together) gets its labels
+        from the body's sides when both take points ``part_m`` apart side by side again: the
+        filter's guess of which went where is worthless after they were one blur."""
+        o, tracks = self.options, self._tracks
+        for k, (left, right) in enumerate(_PAIRS):
+            if not (self._tracked[left] and self._tracked[right]):
+                continue
+            (lx, ly, lz), (rx, ry, rz) = tracks[left].position, tracks[right].position
+            distance = math.dist((lx, ly, lz), (rx, ry, rz))
+            hidden = taken[left] < 0 and taken[right] < 0
+            if distance < o.touch_m or (
+                    left == LEFT_FOOT and hidden and distance < o.hidden_feet_touch_m):
+                self._touched[k] = True
+            elif self._touched[k] and distance > o.part_m and taken[left] >= 0 \
+                    and taken[right] >= 0:
+                lateral = self._lateral
+                side = (rx - lx) * lateral[0] + (ry - ly) * lateral[1] + (rz - lz) * lateral[2]
+                if abs(side) > 0.5 * distance:  # side by side, not one above the other
+                    self._touched[k] = False
+                    if side < 0:
+                        self._swap(left, right, taken)
+
+    def _swap(self, left: int, right: int, taken: list[int]) -> None:
+        """Exchange the labels of two tracks."""
+        tracks, seen = self._tracks, self._last_seen
+        tracks[left], tracks[right] = tracks[right], tracks[left]
+        seen[left], seen[right] = seen[right], seen[left]
+        taken[left], taken[right] = taken[right], taken[left]
+        self._backups.pop(left, None)
+        self._backups.pop(right, None)
+
+    def _check_sides(self, since_s: float, taken: list[int]) -> None:
         """Follow the body's lateral axis on the feet as the player turns, and undo a swap of
         the hands that has lasted ``swap_after_s``."""
         tracks, tracked = self._tracks, self._tracked
@@ -384,15 +443,13 @@ class Labeler:
             return
         side = float(np.dot(np.subtract(tracks[RIGHT_HAND].position,
                                         tracks[LEFT_HAND].position), self._lateral))
-        # time on the wrong sides counts up, time on the right sides counts down
-        crossed = side < -self.options.swap_margin_m
-        self._crossed_s = max(0.0, self._crossed_s + (since_s if crossed else -since_s))
+        # time on the wrong sides counts up, time on the right sides down, time near each
+        # other neither
+        margin = self.options.swap_margin_m
+        change = since_s if side < -margin else -since_s if side > margin else 0.0
+        self._crossed_s = max(0.0, self._crossed_s + change)
         if self._crossed_s > self.options.swap_after_s:
-            tracks[LEFT_HAND], tracks[RIGHT_HAND] = tracks[RIGHT_HAND], tracks[LEFT_HAND]
-            seen = self._last_seen
-            seen[LEFT_HAND], seen[RIGHT_HAND] = seen[RIGHT_HAND], seen[LEFT_HAND]
-            self._backups.pop(LEFT_HAND, None)
-            self._backups.pop(RIGHT_HAND, None)
+            self._swap(LEFT_HAND, RIGHT_HAND, taken)
             self._crossed_s = 0.0
 
     # -- seeding and re-acquisition --------------------------------------------------------
@@ -465,13 +522,17 @@ class Labeler:
         lateral = _lateral_from(positions, seen)
         if lateral is not None and float(np.dot(lateral, self._lateral)) > 0:
             self._lateral = lateral
+        moved = self._moved_while_lost(confirmed)
         cost = np.full((len(targets), len(confirmed)), _NO_POINT)
         for a, marker in enumerate(targets):
             # from where it was last seen, as far as it can have gone since
             reach = (math.inf if not self._tracked[marker]
                      else o.max_speed_m_s * self._tracks[marker].missed_s + 0.1)
+            last = self._last_seen[marker]
+            if not self._tracked[marker]:
+                last = [last[0] + moved[0], last[1], last[2] + moved[2]]
             for b, candidate in enumerate(confirmed):
-                distance = math.dist(candidate.position, self._last_seen[marker])
+                distance = math.dist(candidate.position, last)
                 if distance < reach and self._fits(marker, np.array(candidate.position),
                                                    positions):
                     cost[a, b] = distance
@@ -490,6 +551,19 @@ class Labeler:
             self._backups.pop(marker, None)
             taken[marker] = candidate.index
             self._candidates = [c for c in self._candidates if c.index != candidate.index]
+
+    def _moved_while_lost(self, confirmed: list[_Candidate]) -> tuple[float, float, float]:
+        """How far the player walked while every marker was lost: the two lowest candidates'
+        midpoint (the feet, back) against where the feet were last seen, horizontally; zero
+        while any marker is tracked or fewer than two candidates wait. Lost markers are then
+        looked for where they were on the body, not where they were in the room: after a
+        second in the dark, a hand raised to where the head was is no head."""
+        if any(self._tracked) or len(confirmed) < 2:
+            return 0.0, 0.0, 0.0
+        (ax, _, az), (bx, _, bz) = (c.position for c in sorted(
+            confirmed, key=lambda c: c.position[1])[:2])
+        (lx, _, lz), (rx, _, rz) = self._last_seen[LEFT_FOOT], self._last_seen[RIGHT_FOOT]
+        return 0.5 * (ax + bx - lx - rx), 0.0, 0.5 * (az + bz - lz - rz)
 
     def _fits(self, marker: int, point: np.ndarray, position: np.ndarray) -> bool:
         """Body priors for a re-acquired marker, against the markers still tracked."""
