@@ -133,3 +133,28 @@ def test_a_practice_stretch_does_not_count_its_edges_against_the_player():
     limbs = {limb.marker: limb for limb in session.finish().limbs}
     assert {"left_foot", "right_foot"} <= set(limbs)
     assert all(limb.timing >= 85 for limb in limbs.values()), limbs
+
+
+def test_a_marker_the_tracker_only_predicted_is_not_judged():
+    # The labeling fills a short occlusion with predictions (``estimated``); they are where the
+    # tracker guessed the marker went, not where the player put it. Here the guesses are 40 cm
+    # off around one key of the left hand: the key is judged on the seen moments of its
+    # window, and a key whose whole window was predicted is unseen, never a Miss.
+    s = setup("first-steps")
+    t_s, markers, visible = take(s, delay_s=0.0)
+    hand = 1  # left_hand
+    keys = [key for key in s.chart.keys if "left_hand" in key.markers]
+    window_s = Session(s.chart).settings.judge_window_s
+    partly, wholly = keys[0], keys[1]
+    estimated = np.zeros_like(visible)
+    for key, start_s in ((partly, partly.t_s - 0.05), (wholly, wholly.t_s - window_s - 0.02)):
+        guessed = (t_s >= start_s) & (t_s <= key.t_s + window_s + 0.02)
+        estimated[guessed, hand] = True
+        markers[guessed, hand] += [0.4, 0.0, 0.0]
+    session = Session(s.chart)
+    for t, m, v, e in zip(t_s, markers, visible, estimated):
+        session.feed(MarkerFrame(t, m, v, estimated=e))
+    flashes = {(f.t_s, f.joint): f for f in session.finish().flashes}
+    assert flashes[(partly.t_s, "left_hand")].tier.title in ("Perfect", "Good")
+    assert flashes[(wholly.t_s, "left_hand")].tier.title == "Unseen"
+    assert not session.recorded()[2][estimated[:, hand], hand].any()

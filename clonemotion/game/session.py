@@ -4,8 +4,9 @@ The :class:`Session` is the one object live play and replay both drive (DESIGN, 
 pure"): it reads no clock, opens no device and draws nothing. Its time is the music time each
 :class:`~clonemotion.tracking.frame.MarkerFrame` carries (the host has already applied the clock
 and the latency offset). It never raises on what a tracker does: a frame older than the last
-one is dropped and counted, a marker not seen is unseen, and a marker lost for
-``LOST_AFTER_S`` gives a warning once (and another when it is back).
+one is dropped and counted, a marker not seen (or only predicted by the labeling:
+``estimated``) is unseen, and a marker lost for ``LOST_AFTER_S`` gives a warning once (and
+another when it is back).
 
 What the Session takes in is rounded to what a recording keeps (positions and times as 32-bit
 floats, as C3D stores them), so that replaying the recording of a play gives the same Result,
@@ -151,7 +152,9 @@ class Session:
         if not self.start_s <= t_s <= self.end_s:
             return []
         positions = np.asarray(frame.positions_m).astype(np.float32).astype(np.float64)
-        visible = np.asarray(frame.visible, dtype=bool) & np.isfinite(positions).all(axis=1)
+        # A marker the tracker only predicted (``estimated``) was not seen: it is not judged.
+        visible = np.asarray(frame.visible, dtype=bool) & ~np.asarray(frame.estimated, bool) \
+            & np.isfinite(positions).all(axis=1)
         positions[~visible] = np.nan
         self._times.append(t_s)
         self._positions.append(positions)
