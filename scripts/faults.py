@@ -569,13 +569,10 @@ def play(settings: Path, schedule: Schedule, *, until_s: float = 90.0) -> Play:
 # --- the checks ------------------------------------------------------------------------------
 
 def blind_stretches(record: Play) -> list[tuple[float, float, Fault]]:
-    """(start, end) game time of each fault that leaves the game without markers. Behind the
-    labeling (the cameras) the markers are predicted for its ``max_predict_s`` first, marked
-    estimated, and judged: blindness starts after that."""
-    from clonemotion.tracking.labeling import LabelingOptions
-
-    predicted_s = LabelingOptions().max_predict_s if record.schedule.tracker == "camera" else 0.0
-    return [(record.entered_s + f.start_s + predicted_s, record.entered_s + f.end_s, f)
+    """(start, end) game time of each fault that leaves the game without markers (behind the
+    labeling, the cameras, the markers are predicted for a moment first, marked estimated:
+    the game does not judge those either)."""
+    return [(record.entered_s + f.start_s, record.entered_s + f.end_s, f)
             for f in record.schedule.faults if f.kind in BLIND]
 
 

@@ -30,7 +30,8 @@ and alike, so each track carries one 2 × 2 covariance of position and velocity)
    near the floor and under the head, the hands within reach of the head, and left and right
    on their side of the body's lateral axis (kept from the seed pose and the tracked markers).
    After every marker was lost, each is looked for where it was on the body, not in the room:
-   where it was last seen, moved as far as the feet (the two lowest candidates) moved.
+   where it was last seen, moved as far as the head and feet (found again, or the two lowest
+   candidates) moved.
 
 Limits: two markers that meet (the wrists in a clap) are one point for a moment; which leaves
 to which side is then a guess from their velocities, and a wrong guess swaps them until one is
@@ -67,6 +68,7 @@ _NO_POINT = 1e9  # cost of a forbidden pairing (linear_sum_assignment takes no i
 _BODY_CHECK_EVERY = 10  # samples between checks of the body's axis and the hands' sides
 _BREAK_REACH_M = 0.3  # after a break in the stream, how far from where it was a marker may be
 _PAIRS = ((LEFT_HAND, RIGHT_HAND), (LEFT_FOOT, RIGHT_FOOT))
+_FLOOR_REACH_M = 0.4  # a point lower than this may be a foot on the floor
 
 
 @dataclass(frozen=True)
@@ -106,6 +108,9 @@ class LabelingOptions:
     # and the filter's guesses of where they went cross (the hands, hidden together, may be
     # crossed on the chest: for them this is no sign).
     hidden_feet_touch_m: float = 0.12
+    # After every marker was lost, how long the first ones found again wait for the rest, so
+    # that the body is found as a whole.
+    dark_wait_s: float = 0.2
 
     @classmethod
     def from_config(cls, config) -> LabelingOptions:
@@ -211,6 +216,9 @@ class Labeler:
         self._samples = 0
         self._crossed_s = 0.0  # how much longer the hands were on the wrong sides than not
         self._touched = [False] * len(_PAIRS)  # the pair met and has not parted since
+        # where the markers were last seen before every one was lost, until all are back
+        self._before_dark: list[list[float]] | None = None
+        self._dark_wait_s = 0.0  # how long the markers found after the dark waited for the rest
         self.assignment = np.full(count, -1)
         if seed is not None:
             self.reset(seed)
@@ -233,6 +241,7 @@ class Labeler:
         self._backups = {}
         self._candidates = []
         self._touched = [False] * len(_PAIRS)
+        self._before_dark, self._dark_wait_s = None, 0.0
         # the body's right from the feet (the hands of a seed may be crossed, or wrong)
         feet_only = known & np.array([False, False, False, True, True])
         lateral = _lateral_from(seed, feet_only)
@@ -293,8 +302,12 @@ class Labeler:
                 track.missed_s += dt
                 if track.missed_s > limit:
                     self._tracked[i] = False
+        if self._before_dark is None and not any(self._tracked):
+            self._before_dark = [list(p) for p in self._last_seen]
         if self._candidates or -1 in taken:
             self._reacquire(points, taken)
+        if self._before_dark is not None and all(self._tracked):
+            self._before_dark = None
         self._part_by_sides(taken)
         self._samples += 1
         if self._samples % _BODY_CHECK_EVERY == 0:
@@ -517,20 +530,28 @@ class Labeler:
         confirmed = list(best.values())
         if not confirmed:
             return
+        if self._before_dark is not None and not any(self._tracked) \
+                and len(confirmed) < len(MARKERS) and self._dark_wait_s < o.dark_wait_s:
+            # After the dark, the whole body at once: one marker found alone is found by where
+            # it was in the room, which says little after the player moved.
+            self._dark_wait_s += dt
+            return
+        self._dark_wait_s = 0.0
         positions = np.array([track.position for track in self._tracks])
         seen = np.array([t >= 0 for t in taken]) & np.array(self._tracked)
         lateral = _lateral_from(positions, seen)
         if lateral is not None and float(np.dot(lateral, self._lateral)) > 0:
             self._lateral = lateral
-        moved = self._moved_while_lost(confirmed)
+        dark = self._before_dark
+        moved = self._moved_in_the_dark(confirmed) if dark is not None else (0.0, 0.0)
         cost = np.full((len(targets), len(confirmed)), _NO_POINT)
         for a, marker in enumerate(targets):
             # from where it was last seen, as far as it can have gone since
             reach = (math.inf if not self._tracked[marker]
                      else o.max_speed_m_s * self._tracks[marker].missed_s + 0.1)
             last = self._last_seen[marker]
-            if not self._tracked[marker]:
-                last = [last[0] + moved[0], last[1], last[2] + moved[2]]
+            if dark is not None and not self._tracked[marker]:
+                last = [dark[marker][0] + moved[0], dark[marker][1], dark[marker][2] + moved[1]]
             for b, candidate in enumerate(confirmed):
                 distance = math.dist(candidate.position, last)
                 if distance < reach and self._fits(marker, np.array(candidate.position),
@@ -552,18 +573,24 @@ class Labeler:
             taken[marker] = candidate.index
             self._candidates = [c for c in self._candidates if c.index != candidate.index]
 
-    def _moved_while_lost(self, confirmed: list[_Candidate]) -> tuple[float, float, float]:
-        """How far the player walked while every marker was lost: the two lowest candidates'
-        midpoint (the feet, back) against where the feet were last seen, horizontally; zero
-        while any marker is tracked or fewer than two candidates wait. Lost markers are then
-        looked for where they were on the body, not where they were in the room: after a
-        second in the dark, a hand raised to where the head was is no head."""
-        if any(self._tracked) or len(confirmed) < 2:
-            return 0.0, 0.0, 0.0
-        (ax, _, az), (bx, _, bz) = (c.position for c in sorted(
-            confirmed, key=lambda c: c.position[1])[:2])
-        (lx, _, lz), (rx, _, rz) = self._last_seen[LEFT_FOOT], self._last_seen[RIGHT_FOOT]
-        return 0.5 * (ax + bx - lx - rx), 0.0, 0.5 * (az + bz - lz - rz)
+    def _moved_in_the_dark(self, confirmed: list[_Candidate]) -> tuple[float, float]:
+        """How far (x, z) the player walked while every marker was lost: the head and feet
+        found again since, against where they were before; before any of them is found, the
+        two lowest candidates when they are near the floor (the feet, back) against where the
+        feet were; else nothing. Markers lost in the dark are looked for where they were on
+        the body, not in the room: a hand raised to where the head was is no head."""
+        dark, tracks = self._before_dark, self._tracks
+        anchors = [(tracks[m].position, dark[m]) for m in (HEAD, LEFT_FOOT, RIGHT_FOOT)
+                   if self._tracked[m]]
+        if not anchors:
+            low = sorted(confirmed, key=lambda c: c.position[1])[:2]
+            if len(low) < 2 or low[1].position[1] > _FLOOR_REACH_M:
+                return 0.0, 0.0
+            mid = [0.5 * (low[0].position[i] + low[1].position[i]) for i in range(3)]
+            was = [0.5 * (dark[LEFT_FOOT][i] + dark[RIGHT_FOOT][i]) for i in range(3)]
+            anchors = [(mid, was)]
+        return (sum(now[0] - was[0] for now, was in anchors) / len(anchors),
+                sum(now[2] - was[2] for now, was in anchors) / len(anchors))
 
     def _fits(self, marker: int, point: np.ndarray, position: np.ndarray) -> bool:
         """Body priors for a re-acquired marker, against the markers still tracked."""
