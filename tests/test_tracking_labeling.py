@@ -366,27 +366,44 @@ def test_feet_hidden_together_as_they_meet_come_back_on_their_own_sides():
     assert labeling_accuracy(assignments[back:], scrambled.truth[back:])[0] == 1.0
 
 
-def test_after_a_second_in_the_dark_the_head_is_not_taken_for_a_raised_hand():
-    # Every marker is lost for a second while the player steps half a metre to the right and
-    # raises both hands to head height, 40 cm either side of it: the left hand is then about
-    # where the head was in the room.
+def dark_then_raised_hands(first_back: str | None = None):
+    """Every marker is lost for a second while the player steps half a metre to the right and
+    raises both hands to head height, 40 cm either side of it: the left hand is then about
+    where the head was in the room. ``first_back`` comes back 0.1 s before the others."""
     pose = standing_pose()
     t_s = np.arange(120) / RATE_HZ
     step = np.clip((t_s - 0.4) / 0.8, 0.0, 1.0)[:, None] * [0.5, 0.0, 0.0]
     positions = np.tile(pose, (len(t_s), 1, 1)) + step[:, None, :]
     head = MARKERS.index("head")
     for hand, out_m in (("left_hand", -0.4), ("right_hand", 0.4)):
-        positions[72:, MARKERS.index(hand)] = positions[72:, head] + [out_m, 0.0, 0.0]
+        positions[66:, MARKERS.index(hand)] = positions[66:, head] + [out_m, 0.0, 0.0]
     visible = np.ones((len(t_s), 5), bool)
     visible[12:72] = False
+    if first_back is not None:
+        visible[66:72, MARKERS.index(first_back)] = True
     shown = positions.copy()
     shown[~visible] = np.nan
     scrambled = scramble(t_s, shown, visible, seed=14)
     labeler = Labeler(RATE_HZ, seed=pose)
     frames, assignments = run(labeler, scrambled.clouds)
+    return labeler, frames, assignments, scrambled.truth
+
+
+def test_after_a_second_in_the_dark_the_head_is_not_taken_for_a_raised_hand():
+    labeler, frames, assignments, truth = dark_then_raised_hands()
     back = 72 + labeler.options.confirm_frames
     assert all(frame.visible.all() for frame in frames[back:])
-    assert labeling_accuracy(assignments[back:], scrambled.truth[back:])[0] == 1.0
+    assert labeling_accuracy(assignments[back:], truth[back:])[0] == 1.0
+
+
+def test_after_the_dark_a_hand_seen_first_waits_for_the_body_before_it_is_named():
+    # The raised left hand comes into view 0.1 s before the rest, where the head was: alone,
+    # nothing says the player moved, and it would be named the head for the rest of the song.
+    labeler, frames, assignments, truth = dark_then_raised_hands(first_back="left_hand")
+    back = 72 + labeler.options.confirm_frames
+    assert not any(frame.visible[MARKERS.index("head")] for frame in frames[66:72])
+    assert all(frame.visible.all() for frame in frames[back:])
+    assert labeling_accuracy(assignments[back:], truth[back:])[0] == 1.0
 
 
 @pytest.mark.parametrize(("name", "minimum"), [("cmu_143_34.bvh", 0.95),
