@@ -198,6 +198,57 @@ def test_a_held_t_pose_calibrates_the_player(songs):
     assert 4.0 <= machine.transitions[-1].t_s <= 4.5  # two seconds of hold
 
 
+def calibration_screen(songs, poses, until_s, step_s=1 / 60):
+    """A machine on the calibration screen from 2 s, fed ``poses(t_s)`` (markers) to
+    ``until_s``; returns it and its views each step."""
+    machine = cabinet_machine(songs)
+    machine.action(Action.COIN, 1.0)
+    machine.action(Action.START, 2.0)
+    views = {}
+    for now in np.arange(2.0, until_s, step_s):
+        now = float(now)
+        machine.tick(now)
+        if machine.state.name != "calibration":
+            break
+        machine.frame(MarkerFrame(now, poses(now), np.ones(5, dtype=bool)), now)
+        views[round(now, 4)] = machine.view(now)
+    return machine, views
+
+
+def test_the_hold_bar_fills_while_the_t_pose_is_held_and_a_dropped_arm_starts_it_again(songs):
+    _, t_pose_m = calibration_pose(Body.from_stature(1.66))
+    _, arms_down_m = calibration_pose(Body.from_stature(1.66), elevation_rad=-1.2)
+
+    def poses(t_s):  # held 1 s, the arms down for half a second, held again
+        return arms_down_m if 3.0 <= t_s < 3.5 else t_pose_m
+
+    machine, views = calibration_screen(songs, poses, 8.0)
+
+    def near(t_s):
+        return views[min(views, key=lambda k: abs(k - t_s))]
+
+    assert near(2.5)["hold_progress"] == pytest.approx(0.25, abs=0.03)
+    assert near(2.95)["hold_progress"] == pytest.approx(0.475, abs=0.03)
+    # the dropped arms are told at once (not after a hold's length) and empty the bar
+    assert near(3.15)["hold_progress"] is None
+    assert "raise both arms" in near(3.15)["advice"]
+    assert near(4.0)["hold_progress"] == pytest.approx(0.25, abs=0.05)
+    assert machine.transitions[-1].outcome == "calibrated"
+    assert 5.5 <= machine.transitions[-1].t_s <= 5.65  # two seconds after the arms went up
+    assert machine.cabinet.player.stature_m == pytest.approx(1.66, abs=0.03)
+
+
+def test_a_t_pose_that_walks_away_is_not_a_hold(songs):
+    # Every moment is a good T-pose, but the player drifts sideways at 10 cm/s: the hold
+    # starts again each time a marker is 15 cm from where it began, and never completes.
+    _, t_pose_m = calibration_pose(Body.from_stature(1.66))
+    machine, views = calibration_screen(
+        songs, lambda t_s: t_pose_m + [0.1 * (t_s - 2.0), 0.0, 0.0], 10.0)
+    assert machine.state.name == "calibration"
+    assert max(v["hold_progress"] or 0.0 for v in views.values()) < 0.85
+    assert "hold still" in views[max(views)]["advice"]
+
+
 def test_select_moves_the_wheel_and_times_out_to_the_song_under_it(songs):
     machine = a_game_started(songs)
     entered = machine.transitions[-1].t_s

@@ -88,6 +88,24 @@ def test_every_screen_draws_its_own_picture(hud, ctx, views, name):
     assert (pixels[..., 3] == 255).all()  # blending kept the picture opaque
 
 
+def test_the_calibration_hold_bar_fills_as_far_as_the_hold_and_is_gone_without_one(hud, ctx,
+                                                                                  views):
+    calibration = views["calibration"]
+    assert calibration.screen["hold_progress"] > 0  # the scripted player holds a T-pose
+    for progress in (0.0, 0.3, 1.0):
+        view = dataclasses.replace(calibration, screen={**calibration.screen,
+                                                        "hold_progress": progress})
+        pixels = draw(hud, ctx, view)
+        x, y, w, h = hud.regions["hold"]
+        row = pixels[int(y + h / 2), int(round(x)):int(round(x + w))]
+        filled = near(row, SEEN, 40)
+        assert filled.sum() == pytest.approx(w * progress, abs=2.5)
+    hud.regions.pop("hold")
+    draw(hud, ctx, dataclasses.replace(calibration, screen={**calibration.screen,
+                                                            "hold_progress": None}))
+    assert "hold" not in hud.regions and "HOLD" not in shown(hud)
+
+
 def test_the_score_gauge_fills_as_far_as_the_moment_score(hud, ctx, views):
     play = views["play"]
     for score in (0.0, 25.0, 62.0, 100.0):
@@ -330,8 +348,8 @@ def shown(hud):
 @pytest.mark.parametrize("name, expected", [
     ("select", ["CHOOSE A SONG", "First Steps", "Neon Shuffle", "Thunder Stomp",
                 "difficulty 2", "1:05", "♪ preview", "stages left 3", "30"]),
-    ("calibration", ["STAND IN THE T-POSE", "raise both arms to the sides and hold still",
-                     "head", "L hand", "R foot"]),
+    ("calibration", ["STAND IN THE T-POSE", "hold still", "HOLD", "head", "L hand",
+                     "R foot"]),
     ("play", ["First Steps", "CloneMotion", "0:10 / 1:05", "SCORE", "100", "7", "COMBO",
               "Perfect", "tracker not answering", "FREE PLAY"]),
     ("results", ["96", "S", "moment by moment 100", "NEW HIGH SCORE  #1", "left hand",

@@ -6,6 +6,8 @@ conventions in NOTES.md (StepMania's attract loop, its wheel and its name entry)
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +32,8 @@ SELECT_TIMEOUT_S = 30.0
 PREVIEW_AFTER_S = 0.25
 CALIBRATION_HOLD_S = 2.0
 CALIBRATION_TIMEOUT_S = 30.0
+CALIBRATION_CHECK_S = 0.1
+CALIBRATION_STILL_M = 0.15
 DEFAULT_STATURE_M = 1.70
 LEAD_IN_S = 2.0
 TAIL_S = 1.0
@@ -229,38 +233,68 @@ class Select(_Screen):
 
 
 class Calibration(_Screen):
-    """The player holds a T-pose; a player who goes on to another song is not asked again."""
+    """The player holds a calibration pose for ``CALIBRATION_HOLD_S``. The hold fills a bar
+    while the pose of the moment is one (checked every ``CALIBRATION_CHECK_S``) and no marker
+    strays ``CALIBRATION_STILL_M`` from where it began; a pose that is not one says at once
+    what to change, and starts the hold again. A player who goes on to another song is not
+    asked again."""
 
     name = "calibration"
 
     def enter(self, cabinet: Cabinet, now_s: float) -> None:
         super().enter(cabinet, now_s)
-        self.t_s: list[float] = []
-        self.positions: list[np.ndarray] = []
-        self.visible: list[np.ndarray] = []
+        self.frames: deque[MarkerFrame] = deque()  # the last hold's worth of tracker frames
         self.advice = "raise both arms to the sides and hold still"
+        self.hold_start_s: float | None = None  # tracker time the hold began
+        self._hold_from_m: np.ndarray | None = None  # the markers when it began
+        self._checked_s = -math.inf
 
     def frame(self, cabinet: Cabinet, frame: MarkerFrame, now_s: float) -> str | None:
-        self.t_s.append(frame.t_s)
-        self.positions.append(frame.positions_m)
-        self.visible.append(frame.visible)
-        if frame.t_s - self.t_s[0] < CALIBRATION_HOLD_S:
+        positions = np.asarray(frame.positions_m, dtype=float)
+        seen = np.asarray(frame.visible, dtype=bool) & np.isfinite(positions).all(axis=1)
+        self.frames.append(MarkerFrame(frame.t_s, positions, seen))
+        while self.frames[0].t_s < frame.t_s - CALIBRATION_HOLD_S - CALIBRATION_CHECK_S:
+            self.frames.popleft()
+        if self._hold_from_m is not None and (np.linalg.norm(
+                positions[seen] - self._hold_from_m[seen], axis=1) > CALIBRATION_STILL_M).any():
+            self._hold_broken("hold still: keep your arms out and your feet in place")
+        # A marker lost for a moment does not break a hold (the calibration allows for it).
+        if frame.t_s - self._checked_s >= CALIBRATION_CHECK_S and \
+                (self.hold_start_s is None or seen.all()):
+            self._checked_s = frame.t_s
+            try:
+                calibrate(np.array([frame.t_s]), positions[None], seen[None])
+            except CalibrationError as error:
+                self._hold_broken(str(error))
+            else:
+                if self.hold_start_s is None:
+                    self.hold_start_s, self._hold_from_m = frame.t_s, positions
+                    self.advice = "hold still"
+        if self.hold_start_s is None or frame.t_s - self.hold_start_s < CALIBRATION_HOLD_S:
             return None
-        window = [k for k, t in enumerate(self.t_s) if t >= frame.t_s - CALIBRATION_HOLD_S]
+        hold = [f for f in self.frames if f.t_s >= frame.t_s - CALIBRATION_HOLD_S]
         try:
-            cabinet.player = calibrate(np.array(self.t_s)[window],
-                                       np.stack(self.positions)[window],
-                                       np.stack(self.visible)[window])
+            cabinet.player = calibrate(np.array([f.t_s for f in hold]),
+                                       np.stack([f.positions_m for f in hold]),
+                                       np.stack([f.visible for f in hold]))
         except CalibrationError as error:
-            self.advice = str(error)
+            self._hold_broken(str(error))
             return None
         return "calibrated"
 
+    def _hold_broken(self, advice: str) -> None:
+        self.advice = advice
+        self.hold_start_s, self._hold_from_m = None, None
+
     def latest(self) -> MarkerFrame | None:
         """The last tracker frame seen here (for the silhouette the player matches)."""
-        if not self.t_s:
+        return self.frames[-1] if self.frames else None
+
+    def hold_progress(self) -> float | None:
+        """How much of the hold is done (0 to 1), None while the player is not holding."""
+        if self.hold_start_s is None:
             return None
-        return MarkerFrame(self.t_s[-1], self.positions[-1], self.visible[-1])
+        return min(1.0, (self.frames[-1].t_s - self.hold_start_s) / CALIBRATION_HOLD_S)
 
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
         if now_s - self.entered_s >= CALIBRATION_TIMEOUT_S:
@@ -271,6 +305,7 @@ class Calibration(_Screen):
 
     def view(self, cabinet: Cabinet, now_s: float) -> dict:
         return {**super().view(cabinet, now_s), "advice": self.advice,
+                "hold_progress": self.hold_progress(),
                 "time_left_s": max(0.0, CALIBRATION_TIMEOUT_S - (now_s - self.entered_s))}
 
 
