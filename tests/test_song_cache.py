@@ -64,3 +64,31 @@ def test_an_unwritable_cache_costs_only_time(song, monkeypatch):
     result = load_or_build(song, "contacts", [song / "motion.bvh"], lambda: {"a": [1]},
                            version="1")
     assert list(result["a"]) == [1]
+
+
+def test_a_songs_dance_is_read_back_from_its_cache_exactly_as_it_was_mapped(tmp_path,
+                                                                              monkeypatch):
+    import clonemotion.songs.derived as derived
+    from clonemotion.motion import map_to_game, read_bvh
+    from clonemotion.songs import load_song
+    from tests.songs_fixtures import make_song
+
+    song = load_song(make_song(tmp_path))
+    mapped = map_to_game(read_bvh(song.motion_file, unit=song.motion_unit).motion,
+                         song.rig).motion
+    derived.reference_motion(song)  # builds the entry
+
+    def no_parsing(*_args, **_kwargs):
+        raise AssertionError("the cached dance was parsed again")
+
+    monkeypatch.setattr(derived, "read_bvh", no_parsing)
+    cached = derived.reference_motion(song)
+    assert cached.skeleton.names == mapped.skeleton.names
+    for got, want in ((cached.skeleton.parents, mapped.skeleton.parents),
+                      (cached.skeleton.offsets_m, mapped.skeleton.offsets_m),
+                      (cached.skeleton.is_end, mapped.skeleton.is_end),
+                      (cached.root_positions_m, mapped.root_positions_m),
+                      (cached.local_quats, mapped.local_quats)):
+        np.testing.assert_array_equal(got, want)
+    assert cached.fps == mapped.fps
+    np.testing.assert_array_equal(cached.positions_m, mapped.positions_m)
