@@ -153,13 +153,11 @@ def build_chart(motion: Motion, *, offset_s: float = 0.0, labels: Sequence[Label
         variance >= IMPORTANCE_SHARE * variances.max()
         or np.sqrt(variance) >= MOVING_SPREAD * stature_m))
 
-    rotvecs = Rotation.from_quat(motion.local_quats.reshape(-1, 4)).as_rotvec().reshape(
-        motion.frame_count, -1, 3)
     events: list[tuple[int, float, str]] = []
     for name in important:
         columns = [motion.skeleton.index(joint) for joint in LIMB_JOINTS[name]]
-        angles = lowpass(rotvecs[:, columns].reshape(motion.frame_count, -1), motion.fps,
-                         ANGLE_CUTOFF_HZ)
+        rotvecs = Rotation.from_quat(motion.local_quats[:, columns].reshape(-1, 4)).as_rotvec()
+        angles = lowpass(rotvecs.reshape(motion.frame_count, -1), motion.fps, ANGLE_CUTOFF_HZ)
         for frame, strength in zip(*_turning_points(angles, motion.fps)):
             events.append((int(frame), float(strength), name))
     events.sort()
