@@ -70,7 +70,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import Figure, best_time_s
+from benchmarks.common import SONGS_FOLDER, Figure, best_time_s
 
 TENNIS = Path("c3d") / "kinematics_tennis_serve.c3d"
 TWO_PLAYERS = Path("c3d") / "kinematics_tennis_serve_2players.c3d"
@@ -78,7 +78,6 @@ HEAD_MARKERS = ("LFHD", "RFHD", "LBHD", "RBHD")
 TRUTH_JOINTS = ("pelvis", "left_shoulder", "right_shoulder", "left_elbow", "right_elbow",
                 "left_knee", "right_knee")
 SONGS = ("first-steps", "neon-shuffle", "thunder-stomp")
-SONGS_FOLDER = Path(__file__).resolve().parents[1] / "songs"
 # Joint-centre estimation from the Plug-in-Gait skin markers (see the module docstring).
 MARKER_RADIUS_M = 0.007  # 14 mm markers
 KNEE_WIDTH_M = 0.10

@@ -5,7 +5,9 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
+SONGS_FOLDER = Path(__file__).resolve().parents[1] / "songs"  # the bundled songs
 UNITS = frozenset({"m", "cm", "mm", "s", "ms", "us", "MB", "%", "x"})
 
 

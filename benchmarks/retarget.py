@@ -13,18 +13,16 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import Figure, best_time_s
+from benchmarks.common import SONGS_FOLDER, Figure, best_time_s
 from clonemotion.kinematics import Body
 from clonemotion.motion import Motion
 from clonemotion.retarget import detect_contacts, retarget
 from clonemotion.songs.choreo import load_choreography
 
-SONGS = Path(__file__).resolve().parents[1] / "songs"
-
 
 def three_minutes(song: str = "first-steps") -> Motion:
     """A bundled song's dance repeated and cut to 180 s."""
-    dance = load_choreography(SONGS / song / "choreo.toml")
+    dance = load_choreography(SONGS_FOLDER / song / "choreo.toml")
     frames = int(180 * dance.fps)
     times = -(-frames // dance.frame_count)
     return Motion(dance.skeleton, dance.fps,

@@ -21,22 +21,32 @@ Figures:
   (:meth:`~clonemotion.game.Session.feed`), each frame timed with ``time.perf_counter_ns`` —
   the goals are ≤ 250 µs median and ≤ 1000 µs p99; ``live_tick_labeling_median``,
   ``live_tick_reconstruction_median`` and ``live_tick_session_median`` (µs): the three parts.
+- ``prepare_play.<song>`` (ms): what entering the play screen costs
+  (:func:`~clonemotion.game.session.prepare_play`: the dance retargeted onto a 1.60 m player
+  and its chart), with the song's cache holding its mapped dance and contacts, as on a cabinet
+  after the song's first play; ``prepare_play_cache_cold.<song>`` (ms): the same with the cache
+  emptied first (the BVH parsed and mapped again, the entries written). Best of three, on a
+  copy of the bundled song.
 """
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import Figure, best_time_s
+from benchmarks.common import SONGS_FOLDER, Figure, best_time_s
 from benchmarks.retarget import three_minutes
 from clonemotion.body import calibration_of_body
 from clonemotion.body.reconstruct import Reconstructor
 from clonemotion.evaluate import build_chart
-from clonemotion.game import Session
+from clonemotion.game import Session, prepare_play
 from clonemotion.kinematics import Body
+from clonemotion.songs import load_song
+from clonemotion.songs.cache import CACHE_FOLDER
 from clonemotion.tracking.frame import MarkerFrame
 from clonemotion.tracking.labeling import Labeler
 from clonemotion.tracking.synthetic import perform, scramble
@@ -102,8 +112,27 @@ def live_ticks(song: str = "first-steps", frames: int = LIVE_FRAMES) -> np.ndarr
     return ticks
 
 
+def prepare_figures(song: str) -> list[Figure]:
+    calibration = calibration_of_body(Body.from_stature(1.60))
+    with tempfile.TemporaryDirectory() as folder:
+        copy = Path(folder) / song
+        shutil.copytree(SONGS_FOLDER / song, copy, ignore=shutil.ignore_patterns(CACHE_FOLDER))
+        package = load_song(copy)
+
+        def cold() -> None:
+            shutil.rmtree(copy / CACHE_FOLDER, ignore_errors=True)
+            prepare_play(package, calibration)
+
+        cold_s = best_time_s(cold, repeats=3)
+        warm_s = best_time_s(lambda: prepare_play(package, calibration), repeats=3)
+    name = song.replace("-", "_")
+    return [Figure(f"prepare_play.{name}", warm_s * 1000.0, "ms"),
+            Figure(f"prepare_play_cache_cold.{name}", cold_s * 1000.0, "ms")]
+
+
 def run(corpus: Path) -> list[Figure]:
     figures = [figure for song in SONGS for figure in replay_figures(song)]
+    figures += [figure for song in SONGS for figure in prepare_figures(song)]
     ticks_us = live_ticks() / 1000.0
     total = ticks_us.sum(axis=1)
     medians = np.median(ticks_us, axis=0)
