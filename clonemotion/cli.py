@@ -838,10 +838,13 @@ def _replay_through(args: argparse.Namespace, song, calibration, session, frames
     from clonemotion.render.film import film_play
     from clonemotion.render.offscreen import PngFrames, VideoFile
     from clonemotion.render.view import FrameViewer
+    from clonemotion.songs import load_song
 
-    if not (args.fps > 0 and args.fps <= 240):
+    if not 1 <= args.fps <= 240:
         raise ConfigError(f"--fps {args.fps:g}: give 1 to 240 pictures a second")
     width, height = _film_size(args)
+    if song.music_duration_s is None:  # read without its media: the film shows how long it is
+        song = load_song(song.folder)
     motion, _ = prepare_play(song, calibration)
     start_s = session.start_s if math.isfinite(session.start_s) else 0.0
     end_s = session.end_s if math.isfinite(session.end_s) else song_length_s(song)

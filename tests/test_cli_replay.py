@@ -175,10 +175,32 @@ def test_a_replay_filmed_as_a_video_has_every_picture(tmp_path, capsys):
     capture.release()
 
 
+def test_a_filmed_whole_song_shows_the_songs_clock(tmp_path, monkeypatch):
+    import clonemotion.render.film as film
+    from clonemotion.game.cabinet import song_length_s
+    from clonemotion.songs import load_song
+
+    filmed = []
+
+    def watched(dance, frames, *arguments, **options):
+        filmed.append(dance)
+        return film_play(dance, frames[:int(TRACKER_HZ)], *arguments, **options)
+
+    film_play = film.film_play
+    monkeypatch.setattr(film, "film_play", watched)
+    take_file = recording(tmp_path / "play.c3d", delay_s=0.05, noise_m=0.005)
+    assert evaluate("--markers", take_file, "--frames", tmp_path / "frames", "--size", "64x64",
+                    "--fps", "1") == 0
+    [dance] = filmed
+    length_s = song_length_s(load_song(SONGS / "first-steps"))
+    assert (dance.start_s, dance.end_s) == (0.0, pytest.approx(length_s)) and length_s > 60
+
+
 @pytest.mark.parametrize("arguments, words", [
     (("--size", "wide"), "WIDTHxHEIGHT"),
     (("--size", "10x10"), "from 64x64"),
     (("--fps", "0"), "1 to 240"),
+    (("--fps", "0.5"), "1 to 240"),
 ])
 def test_bad_film_settings_say_what_to_give(tmp_path, capsys, arguments, words):
     assert main(["replay", "--play", str(GOLDEN_PLAY), "--folder", str(SONGS),
