@@ -1121,6 +1121,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except CloneMotionError as error:
         print(f"clonemotion: error: {error}", file=sys.stderr)
         return 1
+    except KeyboardInterrupt:  # what it wrote is whole: every file the game keeps is atomic
+        print("clonemotion: stopped (Ctrl-C)", file=sys.stderr)
+        return 130
     except BrokenPipeError:  # output piped into `head` and the like, which stopped reading
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0

@@ -255,13 +255,16 @@ class WindowHost:
         the script's presses and screenshots are done and the cabinet is back in its attract
         loop."""
         self.begin()
-        while not self.quit:
-            self.step()
-            if until_s is not None and self.time.update(self.host_s()) >= until_s:
-                break
-            if stop_when_done and self.scripted.finished and not self.shots \
-                    and self.machine.state.name == "attract":
-                break
+        try:
+            while not self.quit:
+                self.step()
+                if until_s is not None and self.time.update(self.host_s()) >= until_s:
+                    break
+                if stop_when_done and self.scripted.finished and not self.shots \
+                        and self.machine.state.name == "attract":
+                    break
+        except KeyboardInterrupt:  # Ctrl-C at the cabinet's keyboard: as closing the window
+            self.quit = True
 
 def shown_facts(view: Any, width: int, height: int) -> dict:
     """What a screenshot shows, as data beside it (``NAME.json``): the screen, the music time,

@@ -129,3 +129,17 @@ def test_output_survives_a_terminal_without_unicode():
                            "list"], capture_output=True, text=True, env=env)
     assert done.returncode == 0, done.stderr
     assert "First Steps ? CloneMotion" in done.stdout
+
+
+def test_ctrl_c_stops_a_command_with_one_line_not_a_traceback(monkeypatch, capsys):
+    import clonemotion.cli as cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_plays_list", interrupted)
+    try:
+        assert main(["plays", "list"]) == 130
+    except KeyboardInterrupt:  # not let through: it would stop the test run itself
+        pytest.fail("Ctrl-C came out of the command as a traceback")
+    assert capsys.readouterr().err == "clonemotion: stopped (Ctrl-C)\n"

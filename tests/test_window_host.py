@@ -383,3 +383,21 @@ def test_a_person_plays_a_song_from_the_coin_to_the_high_score_with_the_keys(tmp
     assert best and best[0].name == "B" and best[0].score == machine.cabinet.result.score
     assert machine.cabinet.credits.store.coins_total() == 1
     machine.cabinet.credits.credits.close()
+
+
+def test_ctrl_c_ends_the_host_as_closing_the_window_does(tmp_path):
+    host = _host(tmp_path)
+    polls = []
+
+    def events():
+        polls.append(1)
+        if len(polls) == 30:
+            raise KeyboardInterrupt
+        return []
+
+    host.events = events
+    try:
+        host.run()
+    except KeyboardInterrupt:  # not let through: it would stop the test run itself
+        pytest.fail("Ctrl-C came out of the host, past the frame times it prints at exit")
+    assert host.quit and len(host.frames.seconds) >= 28
