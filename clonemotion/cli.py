@@ -924,6 +924,7 @@ def _play(args: argparse.Namespace) -> int:
         epoch = epoch.astimezone()
     settings = with_overrides(args.settings, script.settings, f"{args.script} [settings]")
     machine = open_cabinet(settings, epoch, seed=script.seed)
+    _print_problems(machine)
     purse = machine.cabinet.credits
     try:
         run = run_headless(machine, script)
@@ -939,6 +940,16 @@ def _play(args: argparse.Namespace) -> int:
     finally:
         purse.credits.close()
     return 1 if run.undone else 0
+
+
+def _print_problems(machine) -> None:
+    """What the cabinet found wrong as it opened (songs left off the wheel), for the operator's
+    terminal or log as well as the screen."""
+    for problem in machine.cabinet.messages:
+        print(f"clonemotion: {problem}", file=sys.stderr)
+    if not machine.cabinet.songs:
+        print("clonemotion: no song can be played: the cabinet takes no game until the song "
+              "list offers one (clonemotion songs check)", file=sys.stderr)
 
 
 def _play_window(args: argparse.Namespace) -> int:
@@ -996,6 +1007,7 @@ def _play_window(args: argparse.Namespace) -> int:
                                seed=script.seed if script is not None else
                                time.time_ns() % 2**31,
                                operator=lambda: Operator(diagnose=devices))
+        _print_problems(machine)
         stack.callback(machine.cabinet.credits.credits.close)
         audio = AudioDirector(mixer, machine.cabinet.songs_folder, lambda: machine.cabinet.config)
         stack.callback(audio.close)

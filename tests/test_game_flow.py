@@ -181,6 +181,25 @@ def test_start_without_a_credit_does_nothing_and_a_coin_makes_one(songs):
     assert names(machine) == [("attract", "start", "calibration")]
 
 
+def test_a_coin_is_said_on_the_screen_for_a_moment(songs):
+    machine = cabinet_machine(songs)
+    machine.action(Action.COIN, 2.0)
+    assert machine.view(5.9)["notices"] == ["credits 1"]
+    assert machine.view(6.1)["notices"] == []
+
+
+def test_with_no_song_to_play_start_keeps_the_credit_and_says_to_call_the_operator():
+    machine = cabinet_machine([])
+    machine.action(Action.COIN, 1.0)
+    view = machine.view(1.0)
+    assert view["no_songs"] and not view["can_start"]  # the prompt does not invite a start
+    machine.action(Action.START, 2.0)
+    assert machine.state.name == "attract" and machine.cabinet.credits.credits == 1
+    assert "call the operator" in machine.view(2.5)["notices"][-1]
+    run(machine, 120.0)  # the attract loop goes round without a demo to dance
+    assert machine.state.name == "attract"
+
+
 def a_game_started(songs, scores=None):
     machine = cabinet_machine(songs, scores)
     machine.action(Action.COIN, 1.0)

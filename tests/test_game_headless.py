@@ -124,3 +124,21 @@ def test_play_where_no_opengl_window_opens_says_what_to_do(capsys):
     assert main(["play"]) == 1
     error = capsys.readouterr().err
     assert "cannot open a 1280x720 OpenGL window" in error and "--headless" in error
+
+
+def test_a_cabinet_whose_songs_all_fail_says_so_and_takes_no_game(tmp_path, capsys):
+    venue = tmp_path / "venue"
+    shutil.copytree(ROOT / "songs", venue / "songs", ignore=shutil.ignore_patterns(".cache"))
+    for song in SongList.load(venue / "songs").ids():
+        (venue / "songs" / song / "motion.bvh").write_text("HIERARCHY\nROOT Hips\n{")
+    config = venue / "config.toml"
+    config.write_text('[songs]\nfolder = "songs"\n[plays]\nfolder = "plays"\n'
+                      '[cabinet]\ncoin_mode = "pay"\n')
+    script = tmp_path / "coin.toml"
+    script.write_text('end_s = 20\n[[press]]\nt_s = 1\naction = "coin"\n'
+                      '[[press]]\nt_s = 2\naction = "start"\n')
+    main(["--config", str(config), "play", "--headless", "--script", str(script)])
+    captured = capsys.readouterr()
+    assert "clonemotion: first-steps is not offered: " in captured.err
+    assert "no song can be played" in captured.err
+    assert "coins 1, plays 0; credits now: CREDIT 1" in captured.out  # the coin is kept

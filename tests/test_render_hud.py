@@ -205,6 +205,26 @@ def test_status_lines_show_on_every_screen(hud, ctx, views):
         assert "status" not in hud.regions
 
 
+def test_what_the_cabinet_just_said_shows_with_the_status_lines(hud, ctx, views):
+    for name in ("select", "attract_logo"):
+        view = views[name]
+        said = dataclasses.replace(view, screen=MappingProxyType(
+            {**view.screen, "notices": ["Thunder Stomp is a long song: it needs 2 stages"]}))
+        pixels = draw(hud, ctx, said)
+        assert "Thunder Stomp is a long song: it needs 2 stages" in shown(hud), name
+        assert near(pixels[box(hud.regions["status"])], AMBER, 50).sum() > 40, name
+
+
+def test_with_no_songs_the_prompt_says_to_call_the_operator_not_for_a_coin(hud, ctx, views):
+    logo = views["attract_logo"]
+    for now_s in (0.0, 0.8):  # on and off of the prompt's blink
+        view = dataclasses.replace(logo, now_s=now_s, screen=MappingProxyType(
+            {**logo.screen, "no_songs": True, "can_start": False}))
+        draw(hud, ctx, view)
+        assert "NO SONGS: CALL THE OPERATOR" in shown(hud)
+        assert "INSERT COIN" not in shown(hud) and "PRESS START" not in shown(hud)
+
+
 def test_flashes_show_in_their_tier_colour_and_fade_as_they_age(hud, ctx, views):
     play = views["play"]
     flash = play.dance.flashes[0]

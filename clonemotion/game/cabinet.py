@@ -18,6 +18,9 @@ from clonemotion.game.session import PlaySetup, Session, prepare_play
 from clonemotion.motion import Motion
 from clonemotion.songs import Song, SongList, load_song
 
+NOTICE_S = 4.0  # how long something the cabinet says stays on the screen
+NOTICES_SHOWN = 3
+
 
 def enabled_songs(folder: Path, problems: list[str] | None = None) -> list[Song]:
     """The songs the list offers, in its order, checked with their media. A song that does not
@@ -117,7 +120,8 @@ class Purse:
 class Cabinet:
     """The shared state of the screens. ``credits`` keeps the coins, credits and stages and
     the high scores (a :class:`Purse`); ``record_play`` is called with each finished play (the
-    host records it)."""
+    host records it). ``messages`` is everything the cabinet said, in order; what the screens
+    say with :meth:`say` is also shown for ``NOTICE_S`` (:meth:`notices`)."""
 
     config: Any
     songs_folder: Path
@@ -135,9 +139,21 @@ class Cabinet:
     names: list[str] = field(default_factory=list)
     messages: list[str] = field(default_factory=list)
     _charts: dict = field(default_factory=dict)
+    _said: list[tuple[float, str]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.rng = random.Random(self.seed)
+
+    def say(self, text: str, now_s: float) -> None:
+        """Tell the player (or the operator) something, on the screen for a while."""
+        self.messages.append(text)
+        self._said = [(t_s, said) for t_s, said in self._said if now_s - t_s < NOTICE_S]
+        self._said.append((now_s, text))
+
+    def notices(self, now_s: float) -> list[str]:
+        """What was said in the last ``NOTICE_S``, the newest last."""
+        return [text for t_s, text in self._said if 0.0 <= now_s - t_s < NOTICE_S][
+            -NOTICES_SHOWN:]
 
     @property
     def settings(self) -> EvaluationSettings:

@@ -71,19 +71,28 @@ class _Screen:
 
     def action(self, cabinet: Cabinet, action: Action, now_s: float) -> str | None:
         if action is Action.COIN:
-            cabinet.messages.append(cabinet.credits.insert_coin(now_s))
+            cabinet.say(cabinet.credits.insert_coin(now_s), now_s)
         return None
 
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
         return None
 
     def view(self, cabinet: Cabinet, now_s: float) -> dict:
-        return {"credits": cabinet.credits.display(), "can_start": cabinet.credits.can_start()}
+        return {"credits": cabinet.credits.display(),
+                "can_start": bool(cabinet.songs) and cabinet.credits.can_start(),
+                "no_songs": not cabinet.songs, "notices": cabinet.notices(now_s)}
 
     @staticmethod
     def _game_started(cabinet: Cabinet, action: Action, now_s: float) -> bool:
-        """START with a credit (or in free play) begins a game."""
-        if action is Action.START and cabinet.credits.can_start():
+        """START with a credit (or in free play) begins a game; without a song to play it does
+        not, and the credit is kept."""
+        if action is not Action.START:
+            return False
+        if not cabinet.songs:
+            cabinet.say("no song can be played: call the operator (your credits are kept)",
+                        now_s)
+            return False
+        if cabinet.credits.can_start():
             cabinet.credits.start_game(now_s)
             return True
         return False
@@ -194,24 +203,24 @@ class Select(_Screen):
             self.index = (self.index + step) % len(cabinet.songs)
             self.moved_s = now_s
         elif action in (Action.SELECT, Action.START):
-            return self._choose(cabinet)
+            return self._choose(cabinet, now_s)
         return None
 
-    def _choose(self, cabinet: Cabinet) -> str | None:
+    def _choose(self, cabinet: Cabinet, now_s: float) -> str | None:
         song = cabinet.songs[self.index]
         if not cabinet.credits.can_play(song_length_s(song)):
-            cabinet.messages.append(f"{song.title} is a long song: it needs "
-                                    f"{cabinet.credits.stage_cost(song_length_s(song))} stages")
+            cabinet.say(f"{song.title} is a long song: it needs "
+                        f"{cabinet.credits.stage_cost(song_length_s(song))} stages", now_s)
             return None
         cabinet.song = song
         return "chosen"
 
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
         if cabinet.songs and now_s - self.entered_s >= SELECT_TIMEOUT_S:
-            chosen = self._choose(cabinet)
+            chosen = self._choose(cabinet, now_s)
             if chosen is None:  # the song under the wheel is too long: take the first that fits
                 for self.index in range(len(cabinet.songs)):
-                    if (chosen := self._choose(cabinet)) is not None:
+                    if (chosen := self._choose(cabinet, now_s)) is not None:
                         break
             return chosen or "no_song"
         return None
@@ -299,7 +308,7 @@ class Calibration(_Screen):
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
         if now_s - self.entered_s >= CALIBRATION_TIMEOUT_S:
             cabinet.player = calibration_of_body(Body.from_stature(DEFAULT_STATURE_M))
-            cabinet.messages.append("calibration timed out: playing with an average body")
+            cabinet.say("calibration timed out: playing with an average body", now_s)
             return "timeout"
         return None
 

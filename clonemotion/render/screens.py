@@ -185,7 +185,8 @@ class Hud:
             self._generic(view)
         if view.state != "operator":
             self._credits(screen)
-        self._status(view.status)
+        notices = screen.get("notices")
+        self._status([*view.status, *(notices if isinstance(notices, (list, tuple)) else ())])
         self.overlay.flush()
 
     def release(self) -> None:
@@ -259,11 +260,15 @@ class Hud:
         return y + height
 
     def prompt(self, screen: Mapping, y: float | None = None) -> None:
-        """PRESS START or INSERT COIN, blinking."""
-        if _blink(self.now_s):
+        """PRESS START or INSERT COIN, blinking; with no song to play, that it is out of order
+        (no coin should go in)."""
+        y = self.height - self.px(92) if y is None else y
+        if screen.get("no_songs") is True:
+            self.put("NO SONGS: CALL THE OPERATOR", self.width / 2, y, 34, ALERT, bold=True,
+                     align="centre")
+        elif _blink(self.now_s):
             text = "PRESS START" if _can_start(screen) else "INSERT COIN"
-            self.put(text, self.width / 2, self.height - self.px(92) if y is None else y, 34,
-                     GOLD, bold=True, align="centre")
+            self.put(text, self.width / 2, y, 34, GOLD, bold=True, align="centre")
 
     def lights(self, seen: Sequence[bool], cx: float, cy: float, spacing: float = 34) -> None:
         """The five markers as lights in a little body: green seen, red not."""
@@ -285,7 +290,8 @@ class Hud:
                      align="right", anchor="bottom")
 
     def _status(self, status: Sequence[str]) -> None:
-        """The host's status lines (no tracker, no sound, reduced mode), on every screen."""
+        """The host's status lines (no tracker, no sound, reduced mode) and what the cabinet
+        said a moment ago (a coin counted, a song too long), on every screen."""
         lines = [_text(line) for line in status if _text(line)]
         if not lines:
             return
