@@ -781,11 +781,15 @@ def _replay_markers(args: argparse.Namespace, started: float) -> int:
     chart = prepare_chart(song, calibration)
     t_s = args.start_s + recording.t_s
     song_start, song_end = chart.reference.t_s[0], chart.reference.t_s[-1]
-    if min(t_s[-1], song_end) - max(t_s[0], song_start) < 0.5 * (song_end - song_start):
+    dance_s = song_end - song_start
+    if min(t_s[-1], song_end) - max(t_s[0], song_start) < 0.5 * dance_s:
+        short = t_s[-1] - t_s[0] < 0.5 * dance_s  # no --start-s can make it cover the dance
         raise MarkerFileError(
             args.markers, f"it covers {t_s[0]:.1f}-{t_s[-1]:.1f} s of music time but {song.id} "
-            f"dances {song_start:.1f}-{song_end:.1f} s", hint="record the whole song, or say "
-            "with --start-s when in the song the recording starts")
+            f"dances {song_start:.1f}-{song_end:.1f} s",
+            hint=f"record the whole song: the recording lasts {t_s[-1] - t_s[0]:.1f} s, the "
+            f"dance {dance_s:.1f} s" if short else "say with --start-s when in the song the "
+            "recording starts")
     session = _replay_through(args, song, calibration,
                               Session(chart, settings=setup.settings),
                               frames_of(t_s, recording.positions_m, recording.visible))
@@ -816,7 +820,11 @@ def _replay_play(args: argparse.Namespace, started: float) -> int:
     found = {key: summary[key] for key in ("score", "moment_score", "grade")}
     found["advice"] = [item["text"] for item in summary["advice"]]
     if found != play.shown:
-        print(f"the replay DIFFERS from the play, which showed {play.shown}", file=sys.stderr)
+        shown = play.shown
+        advice = "; ".join(shown.get("advice", ())) or "none"
+        print(f"the replay DIFFERS from the play, which showed score {shown.get('score')} "
+              f"({shown.get('grade')}), moment by moment {shown.get('moment_score')}, advice: "
+              f"{advice}", file=sys.stderr)
         return 1
     print("the same result as the play showed")
     return 0

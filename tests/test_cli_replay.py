@@ -58,7 +58,15 @@ def test_a_recording_that_is_not_this_song_is_refused_with_what_to_do(corpus, ca
     tennis = corpus / "c3d" / "kinematics_tennis_serve.c3d"
     assert evaluate("--markers", tennis, "--marker-map", TENNIS_MAP) == 1
     error = capsys.readouterr().err
-    assert str(tennis) in error and "--start-s" in error and "21.8 s" in error
+    assert str(tennis) in error and "21.8 s" in error
+    assert "record the whole song: the recording lasts" in error  # too short for any start
+
+
+def test_a_whole_take_said_to_start_in_the_wrong_place_is_told_about_start_s(tmp_path, capsys):
+    take_file = recording(tmp_path / "play.c3d")
+    assert evaluate("--markers", take_file, "--start-s", "40") == 1
+    error = capsys.readouterr().err
+    assert "say with --start-s when in the song the recording starts" in error
 
 
 def test_an_unreadable_recording_names_the_file(corpus, capsys):
@@ -147,6 +155,20 @@ GOLDEN_PLAY = SONGS.parent / "tests" / "golden" / "first-steps-close"
 def _replay_play(*arguments):
     return main(["replay", "--play", str(GOLDEN_PLAY), "--folder", str(SONGS),
                  "--size", "160x90", "--fps", "4", *map(str, arguments)])
+
+
+def test_a_play_whose_result_differs_from_what_it_showed_says_both_in_words(tmp_path, capsys):
+    import shutil
+
+    play = tmp_path / "play"
+    shutil.copytree(GOLDEN_PLAY, play)
+    text = (play / "play.toml").read_text()
+    (play / "play.toml").write_text(text.replace("score = 96.731", "score = 50.0"))
+    assert main(["replay", "--play", str(play), "--folder", str(SONGS)]) == 1
+    out, error = capsys.readouterr()
+    assert "First Steps: score 97 (S)" in out
+    assert ("the replay DIFFERS from the play, which showed score 50.0 (S), moment by moment "
+            "100.0, advice: none") in error
 
 
 def test_a_replay_filmed_as_png_frames_ends_on_its_results(tmp_path, capsys):
