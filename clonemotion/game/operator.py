@@ -736,9 +736,11 @@ class Operator:
 
     def _song_items(self) -> list[Item]:
         entries = self._listed()  # unreadable: the page says why (Menu.notice)
+        offered = {song.id for song in self.cabinet.songs}
         items = [Item(f"{number}. {self._title(entry.id)}",
                       lambda song_id=entry.id: Menu(song_id, lambda: self._one_song(song_id)),
-                      "on" if entry.enabled else "off")
+                      "off" if not entry.enabled else "on" if entry.id in offered else
+                      "broken: check songs")
                  for number, entry in enumerate(entries, start=1)]
         return items + [Item("Reload songs", self._reload),
                         Item("Check songs", self._check),
