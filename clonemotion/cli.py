@@ -438,6 +438,8 @@ def _songs_list(args: argparse.Namespace) -> int:
                       if (p / "song.toml").is_file() and p.name not in songs.ids())
     if unlisted:
         print(f"not listed (the cabinet does not offer them): {', '.join(unlisted)}")
+    if songs.entries:
+        print("(from each song.toml; `clonemotion songs check` also reads the music and motion)")
     return 0
 
 

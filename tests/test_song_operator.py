@@ -107,7 +107,9 @@ def test_cli_song_commands(library, usb, capsys):
     folder = ["songs", "--folder", str(library)]
     assert main(folder + ["add", str(usb / "test-song")]) == 0
     assert main(folder + ["list"]) == 0
-    assert "1. test-song: Test Song — The Testers, 120 bpm" in capsys.readouterr().out
+    listed = capsys.readouterr().out
+    assert "1. test-song: Test Song — The Testers, 120 bpm" in listed
+    assert "`clonemotion songs check` also reads the music and motion" in listed  # not read here
     assert main(folder + ["disable", "test-song"]) == 0
     assert main(folder + ["list"]) == 0
     assert "(disabled)" in capsys.readouterr().out
