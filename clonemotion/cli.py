@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from clonemotion import __version__
-from clonemotion.config import SETTINGS, config_path, load_config, with_overrides
+from clonemotion.config import SETTINGS, config_path, defaults, load_config, with_overrides
 from clonemotion.errors import (
     CalibrationError,
     CloneMotionError,
@@ -1109,7 +1109,7 @@ def _doctor(args: argparse.Namespace) -> int:
 
     for line in diagnose(args.settings) + sound_lines(args.settings) + display_lines():
         print(line)
-    return 0
+    return 1 if args.settings_problem else 0
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -1137,7 +1137,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        if args.command != "config" or args.config_command != "check":
+        args.settings_problem = None
+        if args.command == "doctor":  # a wrong setting is one of the things it is there to tell
+            try:
+                args.settings = load_config(args.config)
+            except ConfigError as error:
+                args.settings_problem = error
+                args.settings = defaults()
+                print(f"settings: {error}\n  the checks below use the default settings")
+        elif args.command != "config" or args.config_command != "check":
             args.settings = load_config(args.config)
         return args.handler(args)
     except CloneMotionError as error:

@@ -314,6 +314,40 @@ def test_the_doctor_command_runs(capsys, monkeypatch):
     assert "tracker source:" in out and "audio outputs:\n  Dummy" in out
 
 
+def test_the_doctor_reports_a_wrong_setting_and_still_looks_at_the_devices(tmp_path, capsys,
+                                                                          monkeypatch):
+    monkeypatch.setattr(doctor, "list_cameras", lambda: [])
+    monkeypatch.setattr(doctor, "list_audio_outputs", lambda: ["Dummy"])
+    config = tmp_path / "cabinet.toml"
+    config.write_text('[tracker]\nsource = "usbb"\n')
+    assert main(["--config", str(config), "doctor"]) == 1
+    out = capsys.readouterr().out
+    assert out.startswith("settings: ") and "tracker.source" in out.splitlines()[0]
+    assert "the checks below use the default settings" in out
+    assert "USB devices of vendor" in out and "audio outputs:\n  Dummy" in out
+
+
+def test_the_doctor_reads_the_replay_sources_recording(tmp_path):
+    from clonemotion.body.calibrate import calibration_pose
+    from clonemotion.kinematics import Body
+    from clonemotion.tracking.c3d import write_marker_c3d
+
+    missing = settings('[tracker]\nsource = "replay"\nreplay_file = "nowhere.c3d"\n')
+    lines = doctor.diagnose(missing, usb_backend=FakeBackend(), cameras=list,
+                            audio_outputs=list)
+    assert any(line.startswith("replay file: cannot be played: ") and "nowhere.c3d" in line
+               for line in lines)
+    unset = doctor.replay_lines(settings('[tracker]\nsource = "replay"\n'))
+    assert unset == ["replay file: not set: set tracker.replay_file to a C3D recording"]
+    take = tmp_path / "take.c3d"
+    seen = np.ones(5, dtype=bool)
+    _, standing = calibration_pose(Body.from_stature(1.7))
+    write_marker_c3d(take, [MarkerFrame(k / 100, standing, seen) for k in range(50)], 100.0)
+    found = doctor.replay_lines(settings(f'[tracker]\nsource = "replay"\n'
+                                         f'replay_file = "{take}"\n'))
+    assert found == [f"replay file: {take}: 50 frames at 100 Hz, 0.5 s"]
+
+
 def test_auto_opens_the_usb_tracker_when_one_is_plugged_in():
     backend = FakeBackend(FakeTracker())
     source = registry.open_source(settings(), backend=backend)

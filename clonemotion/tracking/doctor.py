@@ -14,7 +14,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from clonemotion.errors import TrackerError
+from clonemotion.errors import CloneMotionError, TrackerError
 from clonemotion.runtime import c_stderr_silenced
 
 CAMERA_INDEXES = range(4)
@@ -30,6 +30,8 @@ def diagnose(config, *, usb_backend=None, cameras: Callable[[], list[str]] | Non
                      else repr(value))
             lines.append(f"  {name} = {shown}")
     lines += usb_lines(config, usb_backend)
+    if config["tracker.source"] == "replay":
+        lines += replay_lines(config)
     lines += camera_lines(config)
     lines += _listed("cameras", cameras or list_cameras)
     lines += _listed("audio outputs", audio_outputs or list_audio_outputs)
@@ -38,6 +40,21 @@ def diagnose(config, *, usb_backend=None, cameras: Callable[[], list[str]] | Non
                      "sending frames; with neither, play the demo (tracker.source = "
                      "\"synthetic\") or connect one")
     return lines
+
+
+def replay_lines(config) -> list[str]:
+    """Whether the replay source's recording can be played: read it as the source will."""
+    from clonemotion.tracking.c3d import read_marker_c3d
+
+    if not config["tracker.replay_file"]:
+        return ["replay file: not set: set tracker.replay_file to a C3D recording"]
+    path = config.path("tracker.replay_file")
+    try:
+        recording = read_marker_c3d(path, config["tracker.marker_map"] or None)
+    except CloneMotionError as error:
+        return [f"replay file: cannot be played: {error}"]
+    return [f"replay file: {path}: {recording.frame_count} frames at {recording.rate_hz:g} Hz, "
+            f"{recording.frame_count / recording.rate_hz:.1f} s"]
 
 
 def usb_lines(config, backend=None) -> list[str]:
