@@ -11,7 +11,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from clonemotion import __version__
-from clonemotion.config import SETTINGS, config_path, defaults, load_config, with_overrides
+from clonemotion.config import (
+    SETTINGS,
+    config_path,
+    defaults,
+    load_config,
+    value_text,
+    with_overrides,
+)
 from clonemotion.errors import (
     CalibrationError,
     CloneMotionError,
@@ -378,7 +385,8 @@ def _config_show(args: argparse.Namespace) -> int:
     source = args.settings.source or "defaults (no config.toml found)"
     print(f"# settings from {source}")
     for setting in SETTINGS:
-        print(f"{setting.name} = {args.settings[setting.name]!r}  # {setting.help}")
+        print(f"{setting.name} = {value_text(setting.name, args.settings[setting.name])}  "
+              f"# {setting.help}")
     return 0
 
 

@@ -368,6 +368,19 @@ class Config:
         return (Path(self.source).parent if self.source else Path.cwd()) / value
 
 
+def value_text(name: str, value: Any) -> str:
+    """A setting's value as it is written in the settings file (USB ids in hex)."""
+    import tomlkit
+
+    if name.endswith(("_vendor_id", "_product_id")):
+        return f"0x{value:04x}"
+    if isinstance(value, dict):
+        table = tomlkit.inline_table()
+        table.update(value)
+        return table.as_string()
+    return tomlkit.item(value).as_string()
+
+
 def defaults() -> Config:
     return Config({s.name: s.default for s in SETTINGS}, None)
 

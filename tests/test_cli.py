@@ -59,10 +59,20 @@ def test_bad_settings_file_stops_the_command(tmp_path, arm_file, capsys):
     assert main(["config", "check", str(settings)]) == 1
 
 
-def test_config_show_prints_every_setting(capsys):
+def test_config_show_prints_every_setting_as_the_settings_file_writes_it(capsys):
+    import tomllib
+
+    from clonemotion.config import SETTINGS, load_config
+
     assert main(["config", "show"]) == 0
     out = capsys.readouterr().out
-    assert "motion.unit = 'auto'" in out and "motion.game_fps = 60" in out
+    assert 'motion.unit = "auto"' in out and "motion.game_fps = 60" in out
+    assert "tracker.usb_vendor_id = 0x1209" in out and "display.fullscreen = false" in out
+    shown = tomllib.loads(out)  # the lines are TOML: they can be pasted into config.toml
+    settings = load_config(None)
+    for setting in SETTINGS:
+        section, key = setting.name.split(".", 1)
+        assert shown[section][key] == settings[setting.name], setting.name
 
 
 def test_map_option_must_be_a_pair(arm_file):

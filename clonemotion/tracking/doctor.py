@@ -14,6 +14,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from clonemotion.config import value_text
 from clonemotion.errors import CloneMotionError, TrackerError
 from clonemotion.runtime import c_stderr_silenced
 
@@ -26,9 +27,7 @@ def diagnose(config, *, usb_backend=None, cameras: Callable[[], list[str]] | Non
     lines = [f"tracker source: {config['tracker.source']}"]
     for name, value in config.items():
         if name.startswith("tracker.") and name != "tracker.source":
-            shown = (f"0x{value:04x}" if name.endswith(("_vendor_id", "_product_id"))
-                     else repr(value))
-            lines.append(f"  {name} = {shown}")
+            lines.append(f"  {name} = {value_text(name, value)}")
     lines += usb_lines(config, usb_backend)
     if config["tracker.source"] == "replay":
         lines += replay_lines(config)
