@@ -49,6 +49,20 @@ def _add_motion_reading(parser: argparse.ArgumentParser) -> None:
                         help="map a game joint to a source joint by name; repeat as needed")
 
 
+def _config_after_the_command(parser: argparse.ArgumentParser) -> None:
+    """Let ``--config`` come after the command as well (``clonemotion songs list --config
+    x.toml``): each command takes it too, and leaves the one before the command alone when it
+    is not given."""
+    commands = [action for action in parser._actions
+                if isinstance(action, argparse._SubParsersAction)]
+    if not commands:
+        parser.add_argument("--config", default=argparse.SUPPRESS,
+                            help="settings file (as before the command)")
+    for action in commands:
+        for sub in dict.fromkeys(action.choices.values()):
+            _config_after_the_command(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="clonemotion", description="CloneMotion, an arcade dance game: tools for "
@@ -294,6 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--corpus", type=Path, help="the real-data corpus folder (default: "
                        "$CLONEMOTION_CORPUS or ../shared/corpus)")
     bench.set_defaults(handler=_bench)
+    _config_after_the_command(parser)
     return parser
 
 

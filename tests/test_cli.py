@@ -153,3 +153,15 @@ def test_ctrl_c_stops_a_command_with_one_line_not_a_traceback(monkeypatch, capsy
     except KeyboardInterrupt:  # not let through: it would stop the test run itself
         pytest.fail("Ctrl-C came out of the command as a traceback")
     assert capsys.readouterr().err == "clonemotion: stopped (Ctrl-C)\n"
+
+
+def test_the_settings_file_may_be_named_after_the_command_too(tmp_path, capsys):
+    settings = tmp_path / "venue.toml"
+    settings.write_text('[motion]\ngame_fps = 50\n')
+    for argv in (["--config", str(settings), "config", "show"],
+                 ["config", "show", "--config", str(settings)]):
+        assert main(argv) == 0
+        out = capsys.readouterr().out
+        assert f"# settings from {settings}" in out and "motion.game_fps = 50" in out
+    assert main(["config", "show"]) == 0  # given nowhere: the default place
+    assert "motion.game_fps = 60" in capsys.readouterr().out
