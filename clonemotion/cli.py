@@ -410,6 +410,8 @@ def _config_check(args: argparse.Namespace) -> int:
     if path is None:
         print("no settings file applies; the defaults are used")
         return 0
+    if args.file is not None and not Path(args.file).is_file():
+        raise ConfigError(f"{args.file}: no such settings file; check the name")
     load_config(path)
     print(f"{path}: ok")
     return 0

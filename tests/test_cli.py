@@ -57,6 +57,11 @@ def test_bad_settings_file_stops_the_command(tmp_path, arm_file, capsys):
     assert main(["--config", str(settings), "motion", "info", str(arm_file)]) == 1
     assert "motion.unit" in capsys.readouterr().err
     assert main(["config", "check", str(settings)]) == 1
+    capsys.readouterr()
+    assert main(["config", "check", str(tmp_path / "nosuch.toml")]) == 1
+    error = capsys.readouterr().err
+    assert "nosuch.toml: no such settings file; check the name" in error
+    assert "--config" not in error  # the file was given to check, not as --config
 
 
 def test_config_show_prints_every_setting_as_the_settings_file_writes_it(capsys):
