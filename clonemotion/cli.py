@@ -661,6 +661,11 @@ def _calibrate_cameras(args: argparse.Namespace) -> int:
     if args.views < 8 or args.every < 1:
         raise ConfigError("--views must be 8 or more and --every 1 or more")
     requests = []
+    for name, text in [*args.cameras, *args.floors]:
+        if not is_live(source_of(text)) and not Path(text).exists():
+            raise ConfigError(f"camera {name}: {text}: no such camera, video file or folder"
+                              " of pictures; give a camera index (0), a /dev/video device or "
+                              "a recording that exists")
     for name, text in args.cameras:
         source = source_of(text)
         floor = source_of(floors[name]) if name in floors else source

@@ -122,6 +122,9 @@ def test_a_camera_that_cannot_be_opened_says_what_to_check(tmp_path, capsys) -> 
     assert main(["calibrate", "cameras", "--out", str(tmp_path / "c.toml"), "--camera",
                  f"left={tmp_path / 'nothing.avi'}", "--floor", "left=0"]) == 1
     assert "no such camera, video file or folder" in capsys.readouterr().err
+    assert main(["calibrate", "cameras", "--out", str(tmp_path / "c.toml"), "--camera",
+                 f"left={tmp_path / 'no-such-folder'}"]) == 1  # not "a recording: --floor"
+    assert "no-such-folder: no such camera, video file or folder" in capsys.readouterr().err
 
 
 def test_malformed_arguments_are_refused(tmp_path, capsys) -> None:
