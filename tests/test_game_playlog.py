@@ -155,6 +155,12 @@ def main_raising(argv):
         "judge_window_s = 0.2", "judge_window_s = -1.0")), ConfigError,
      r"play\.toml: evaluation\.judge_window_s"),
     (lambda f: (f / "markers.c3d").write_bytes(b"\0" * 300), MarkerFileError, "markers.c3d"),
+    (lambda f: (f / "play.toml").write_text(re.sub(r"(?m)^frames = .*$", 'frames = "many"',
+                                                   (f / "play.toml").read_text())),
+     ConfigError, r"play\.toml: .*frames = 'many' is not a whole number"),
+    (lambda f: (f / "play.toml").write_text(re.sub(r"(?m)^frames = .*$", "frames = 7",
+                                                   (f / "play.toml").read_text())),
+     MarkerFileError, r"markers\.c3d: it holds \d+ frames but play\.toml says the play had 7"),
 ])
 def test_a_damaged_play_names_the_file_and_the_fault(recorded, tmp_path, damage, error, phrase):
     *_, folder = recorded

@@ -166,15 +166,19 @@ def read_play(path: str | Path) -> RecordedPlay:
                           float(document["speed"]), float(document["offset_ms"]))
         fingerprint = str(document["song_fingerprint"])
         shown = dict(document["result"])
+        frames_said = document["frames"]
+        if not isinstance(frames_said, int) or isinstance(frames_said, bool):
+            raise TypeError(f"frames = {frames_said!r} is not a whole number")
     except (KeyError, TypeError, ValueError) as error:
         raise ConfigError(f"{play_file}: a key is missing or of the wrong kind ({error})") \
             from None
     except ConfigError as error:  # a setting out of its range: say which file holds it
         raise ConfigError(f"{play_file}: {error}") from None
     recording = read_marker_c3d(folder / MARKERS_FILE, up="y")
-    if len(recording.t_s) != document.get("frames"):
-        raise MarkerFileError(folder / MARKERS_FILE, f"it holds {len(recording.t_s)} frames, "
-                              f"the play {document.get('frames')}")
+    if len(recording.t_s) != frames_said:
+        raise MarkerFileError(folder / MARKERS_FILE, f"it holds {len(recording.t_s)} frames "
+                              f"but {PLAY_FILE} says the play had {frames_said}: one of the "
+                              "two was changed or cut off", hint="record the play again")
     frames = tuple(MarkerFrame(float(t), p, v) for t, p, v in
                    zip(recording.t_s, recording.positions_m, recording.visible))
     return RecordedPlay(folder, setup, fingerprint, frames, shown)
