@@ -272,8 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
                                "results, operator menu")
     play.add_argument("--headless", action="store_true", help="no window, no sound: the "
                       "cabinet on a simulated clock, as fast as the CPU allows")
-    play.add_argument("--script", type=Path, help="with --headless: the buttons to press and "
-                      "the dancers to play (see examples/evening.toml)")
+    play.add_argument("--script", type=Path, help="the buttons to press, the dancers to play "
+                      "and (in the window) the screenshots to take, in order (see "
+                      "examples/evening.toml); needed with --headless")
     play.add_argument("--epoch", help="with --headless: the wall-clock time the script starts "
                       "at, ISO 8601 (default 2026-01-02T18:00:00+00:00), for the bookkeeping")
     play.set_defaults(handler=_play)
@@ -965,6 +966,10 @@ def _play(args: argparse.Namespace) -> int:
     settings = with_overrides(args.settings, script.settings, f"{args.script} [settings]")
     machine = open_cabinet(settings, epoch, seed=script.seed)
     _print_problems(machine)
+    if script.shots:
+        print(f"clonemotion: the script's {len(script.shots)} [[screenshot]] entries are not "
+              "taken: the headless cabinet draws nothing (run `clonemotion play --script` "
+              "without --headless for the window)", file=sys.stderr)
     purse = machine.cabinet.credits
     try:
         run = run_headless(machine, script)

@@ -142,3 +142,12 @@ def test_a_cabinet_whose_songs_all_fail_says_so_and_takes_no_game(tmp_path, caps
     assert "clonemotion: first-steps is not offered: " in captured.err
     assert "no song can be played" in captured.err
     assert "coins 1, plays 0; credits now: CREDIT 1" in captured.out  # the coin is kept
+
+
+def test_a_headless_run_says_it_takes_no_screenshots(evening, tmp_path, capsys):
+    venue, config = evening
+    script = tmp_path / "shots.toml"
+    script.write_text('end_s = 5\n[[screenshot]]\nt_s = 1\nfile = "a.png"\n')
+    main(["--config", str(config), "play", "--headless", "--script", str(script)])
+    assert "1 [[screenshot]] entries are not taken" in capsys.readouterr().err
+    assert not (tmp_path / "a.png").exists()
