@@ -752,17 +752,18 @@ def _retarget(args: argparse.Namespace) -> int:
     result = retarget(reference, body, song_contacts(song, reference))
     output = args.output or Path(f"{song.id}-{body.stature_m:.2f}m.bvh")
     write_bvh(output, result.motion)
-    met = sum(result.met)
-    superseded = sum(result.superseded)
-    print(f"{song.id} on a body {body.stature_m:.2f} m tall: {met} of {len(result.contacts)} "
-          f"contacts met (within 5 mm)"
-          + (f", {superseded} left to another contact of the same limbs" if superseded else "")
-          + f"; wrote {output}")
-    for contact, miss, left in zip(result.contacts, result.misses_m, result.superseded):
-        if miss > 0.005 and not left:
-            start_s, end_s = contact.times_s(reference.fps)
-            print(f"  not met: {contact.part} on {contact.other} at {start_s:.2f}-{end_s:.2f} s, "
-                  f"{miss * 100:.1f} cm off")
+    unmet = [(contact, miss) for contact, miss, met, left in zip(
+        result.contacts, result.misses_m, result.met, result.superseded) if not met and not left]
+    given_up = sum(not met and left for met, left in zip(result.met, result.superseded))
+    print(f"{song.id} on a body {body.stature_m:.2f} m tall: {sum(result.met)} of "
+          f"{len(result.contacts)} contacts met (within 5 mm)"
+          + (f", {len(unmet)} not met" if unmet else "")
+          + (f", {given_up} not met because another contact held the same limbs"
+             if given_up else "") + f"; wrote {output}")
+    for contact, miss in unmet:
+        start_s, end_s = contact.times_s(reference.fps)
+        print(f"  not met: {contact.part} on {contact.other} at {start_s:.2f}-{end_s:.2f} s, "
+              f"{miss * 100:.1f} cm off")
     return 0
 
 

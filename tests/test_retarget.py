@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -148,8 +149,8 @@ def test_retarget_command_on_a_bundled_song(tmp_path, capsys):
     assert main(["retarget", "thunder-stomp", "--folder", str(SONGS), "--height", "1.45",
                  "--output", str(output)]) == 0
     out = capsys.readouterr().out
-    assert "thunder-stomp on a body 1.45 m tall: 50 of 50 contacts met (within 5 mm), " \
-        "6 left to another contact of the same limbs" in out
+    assert f"thunder-stomp on a body 1.45 m tall: 50 of 50 contacts met (within 5 mm); " \
+        f"wrote {output}" in out
     motion = read_bvh(output, unit="cm").motion
     assert motion.frame_count == load_choreography(SONGS / "thunder-stomp" /
                                                    "choreo.toml").frame_count
@@ -173,6 +174,11 @@ def test_retarget_command_on_an_imported_corpus_dance(corpus, tmp_path, capsys):
                  "--output", str(tmp_path / "out.bvh")]) == 0
     out = capsys.readouterr().out
     assert "chicken-dance on a body 1.90 m tall:" in out and (tmp_path / "out.bvh").is_file()
+    # the counts add up: met, not met (each listed), not met for another contact's sake
+    counts = re.search(r"(\d+) of (\d+) contacts met \(within 5 mm\)(?:, (\d+) not met(?! because))?"
+                       r"(?:, (\d+) not met because another contact held the same limbs)?", out)
+    met, total, listed, given_up = (int(n or 0) for n in counts.groups())
+    assert met + listed + given_up == total and out.count("  not met: ") == listed
     assert (library / "chicken-dance" / ".cache").is_dir()  # contacts kept with the song
 
 
