@@ -175,7 +175,8 @@ def test_retarget_command_on_an_imported_corpus_dance(corpus, tmp_path, capsys):
     out = capsys.readouterr().out
     assert "chicken-dance on a body 1.90 m tall:" in out and (tmp_path / "out.bvh").is_file()
     # the counts add up: met, not met (each listed), not met for another contact's sake
-    counts = re.search(r"(\d+) of (\d+) contacts met \(within 5 mm\)(?:, (\d+) not met(?! because))?"
+    counts = re.search(r"(\d+) of (\d+) contacts met \(within 5 mm\)"
+                       r"(?:, (\d+) not met(?! because))?"
                        r"(?:, (\d+) not met because another contact held the same limbs)?", out)
     met, total, listed, given_up = (int(n or 0) for n in counts.groups())
     assert met + listed + given_up == total and out.count("  not met: ") == listed
