@@ -1170,6 +1170,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             stream.reconfigure(errors="replace")
     warnings.simplefilter("ignore", SongWarning)  # the song commands print warnings themselves
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")  # pygame's greeting is not ours
+    os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")  # its warnings are ours to say, in words
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
