@@ -92,3 +92,37 @@ def test_a_songs_dance_is_read_back_from_its_cache_exactly_as_it_was_mapped(tmp_
         np.testing.assert_array_equal(got, want)
     assert cached.fps == mapped.fps
     np.testing.assert_array_equal(cached.positions_m, mapped.positions_m)
+
+
+def test_a_missing_input_is_left_to_the_builder_to_explain(song):
+    from clonemotion.errors import BVHError
+
+    def build():
+        raise BVHError(song / "gone.bvh", "no such file (check the path)")
+
+    with pytest.raises(BVHError, match="gone.bvh: no such file"):
+        load_or_build(song, "reference", [song / "gone.bvh"], build, version="1")
+
+
+def test_a_song_whose_motion_is_missing_says_so_in_words(tmp_path, capsys):
+    from clonemotion.cli import main
+    from tests.songs_fixtures import make_song
+
+    song = make_song(tmp_path)
+    (song / "motion.bvh").unlink()
+    assert main(["retarget", str(song), "--height", "1.6", "--output",
+                 str(tmp_path / "out.bvh")]) == 1
+    assert "motion.bvh: no such file" in capsys.readouterr().err
+
+
+def test_a_changed_unit_in_song_toml_maps_the_dance_again(tmp_path):
+    from clonemotion.songs import load_song
+    from clonemotion.songs.derived import reference_motion
+    from tests.songs_fixtures import make_song
+
+    folder = make_song(tmp_path)
+    in_cm = reference_motion(load_song(folder))
+    text = (folder / "song.toml").read_text()
+    (folder / "song.toml").write_text(text.replace('unit = "cm"', 'unit = "inch"'))
+    in_inches = reference_motion(load_song(folder))
+    np.testing.assert_allclose(in_inches.skeleton.offsets_m, in_cm.skeleton.offsets_m * 2.54)

@@ -40,7 +40,11 @@ def load_or_build(song_folder: Path, name: str, inputs: Sequence[Path],
     if not name.isidentifier():
         raise ValueError(f"cache entry names are identifiers, not {name!r}")
     folder = Path(song_folder) / CACHE_FOLDER
-    path = folder / f"{name}-{content_key(inputs, f'{name}:{version}')}.npz"
+    try:
+        key = content_key(inputs, f"{name}:{version}")
+    except OSError:  # an input missing or unreadable: the builder reading it says so in words
+        return {key: np.asarray(value) for key, value in build().items()}
+    path = folder / f"{name}-{key}.npz"
     if path.is_file():
         try:
             with np.load(path, allow_pickle=False) as stored:

@@ -10,8 +10,8 @@ from clonemotion.retarget.contacts import DEFAULT_THRESHOLD_M, Contact, detect_c
 from clonemotion.songs.cache import load_or_build
 from clonemotion.songs.package import SONG_FILE, Song
 
-CONTACTS_VERSION = f"1:{DEFAULT_THRESHOLD_M}"
 REFERENCE_VERSION = "1"  # raise it when reading or mapping a song's motion changes what it gives
+CONTACTS_VERSION = f"1:{DEFAULT_THRESHOLD_M}:{REFERENCE_VERSION}"  # found on the reference
 
 
 def reference_motion(song: Song) -> Motion:
