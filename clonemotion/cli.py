@@ -49,18 +49,17 @@ def _add_motion_reading(parser: argparse.ArgumentParser) -> None:
                         help="map a game joint to a source joint by name; repeat as needed")
 
 
-def _config_after_the_command(parser: argparse.ArgumentParser) -> None:
+def _config_after_the_command(parser: argparse.ArgumentParser, *, top: bool = True) -> None:
     """Let ``--config`` come after the command as well (``clonemotion songs list --config
-    x.toml``): each command takes it too, and leaves the one before the command alone when it
-    is not given."""
-    commands = [action for action in parser._actions
-                if isinstance(action, argparse._SubParsersAction)]
-    if not commands:
+    x.toml``, ``clonemotion songs --config x.toml list``): each command takes it too, and
+    leaves the one given before it alone when it is not given again."""
+    if not top:
         parser.add_argument("--config", default=argparse.SUPPRESS,
                             help="settings file (as before the command)")
-    for action in commands:
-        for sub in dict.fromkeys(action.choices.values()):
-            _config_after_the_command(sub)
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in dict.fromkeys(action.choices.values()):
+                _config_after_the_command(sub, top=False)
 
 
 def build_parser() -> argparse.ArgumentParser:

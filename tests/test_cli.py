@@ -164,7 +164,8 @@ def test_the_settings_file_may_be_named_after_the_command_too(tmp_path, capsys):
     settings = tmp_path / "venue.toml"
     settings.write_text('[motion]\ngame_fps = 50\n')
     for argv in (["--config", str(settings), "config", "show"],
-                 ["config", "show", "--config", str(settings)]):
+                 ["config", "show", "--config", str(settings)],
+                 ["config", "--config", str(settings), "show"]):
         assert main(argv) == 0
         out = capsys.readouterr().out
         assert f"# settings from {settings}" in out and "motion.game_fps = 50" in out
