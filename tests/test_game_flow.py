@@ -529,3 +529,34 @@ def test_the_service_key_during_a_game_ends_it_in_the_store(songs, tmp_path):
     assert machine.state.name == "attract"
     assert machine.cabinet.credits.credits.game is None
     assert machine.cabinet.credits.store.open_game() is None
+
+
+def test_a_notice_said_again_stays_on_longer_instead_of_twice(songs):
+    machine = cabinet_machine([])
+    for now_s in (1.0, 2.0, 3.0):
+        machine.action(Action.START, now_s)
+    assert machine.view(3.5)["notices"] == ["no song can be played: call the operator"]
+    assert machine.view(6.5)["notices"] == ["no song can be played: call the operator"]
+    machine.cabinet.say("", 7.0)  # nothing to say (a coin in home mode): no empty line
+    assert machine.view(7.0)["notices"] == [] and "" not in machine.cabinet.messages
+
+
+class LongNeonShuffle(Purse):
+    """Neon Shuffle (66.6 s) is a long song: two stages; the others one."""
+
+    def stage_cost(self, length_s):
+        return 2 if length_s > 66.0 else 1
+
+    def can_play(self, length_s):
+        return self.stages_left >= self.stage_cost(length_s)
+
+
+def test_the_wheel_timing_out_on_a_song_too_long_takes_one_that_fits_without_a_word(songs):
+    machine = a_game_started(songs, LongNeonShuffle())
+    machine.cabinet.credits.stages_left = 1
+    machine.action(Action.RIGHT, 5.5)
+    assert machine.view(5.5)["songs"][machine.view(5.5)["index"]]["id"] == "neon-shuffle"
+    entered = machine.transitions[-1].t_s
+    run(machine, entered + SELECT_TIMEOUT_S + 0.1)
+    assert machine.state.name == "play" and machine.cabinet.song.id == "first-steps"
+    assert machine.view(entered + SELECT_TIMEOUT_S + 0.2)["notices"] == []

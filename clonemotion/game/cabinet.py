@@ -145,9 +145,13 @@ class Cabinet:
         self.rng = random.Random(self.seed)
 
     def say(self, text: str, now_s: float) -> None:
-        """Tell the player (or the operator) something, on the screen for a while."""
+        """Tell the player (or the operator) something, on the screen for a while (said again,
+        it stays on for longer rather than twice)."""
+        if not text:
+            return
         self.messages.append(text)
-        self._said = [(t_s, said) for t_s, said in self._said if now_s - t_s < NOTICE_S]
+        self._said = [(t_s, said) for t_s, said in self._said
+                      if now_s - t_s < NOTICE_S and said != text]
         self._said.append((now_s, text))
 
     def notices(self, now_s: float) -> list[str]:

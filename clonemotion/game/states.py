@@ -89,8 +89,7 @@ class _Screen:
         if action is not Action.START:
             return False
         if not cabinet.songs:
-            cabinet.say("no song can be played: call the operator (your credits are kept)",
-                        now_s)
+            cabinet.say("no song can be played: call the operator", now_s)  # credits stay
             return False
         if cabinet.credits.can_start():
             cabinet.credits.start_game(now_s)
@@ -217,12 +216,12 @@ class Select(_Screen):
 
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
         if cabinet.songs and now_s - self.entered_s >= SELECT_TIMEOUT_S:
-            chosen = self._choose(cabinet, now_s)
-            if chosen is None:  # the song under the wheel is too long: take the first that fits
-                for self.index in range(len(cabinet.songs)):
-                    if (chosen := self._choose(cabinet, now_s)) is not None:
-                        break
-            return chosen or "no_song"
+            # the song under the wheel, else the first that fits (said only if none does)
+            fits = [k for k, song in enumerate(cabinet.songs)
+                    if cabinet.credits.can_play(song_length_s(song))]
+            if fits and self.index not in fits:
+                self.index = fits[0]
+            return self._choose(cabinet, now_s) or "no_song"
         return None
 
     def view(self, cabinet: Cabinet, now_s: float) -> dict:
