@@ -14,8 +14,8 @@ from clonemotion import __version__
 from clonemotion.config import (
     SETTINGS,
     config_path,
-    defaults,
     load_config,
+    usable_config,
     value_text,
     with_overrides,
 )
@@ -1144,7 +1144,7 @@ def _doctor(args: argparse.Namespace) -> int:
 
     for line in diagnose(args.settings) + sound_lines(args.settings) + display_lines():
         print(line)
-    return 1 if args.settings_problem else 0
+    return 1 if args.settings_problems else 0
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -1173,14 +1173,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        args.settings_problem = None
+        args.settings_problems = []
         if args.command == "doctor":  # a wrong setting is one of the things it is there to tell
-            try:
-                args.settings = load_config(args.config)
-            except ConfigError as error:
-                args.settings_problem = error
-                args.settings = defaults()
-                print(f"settings: {error}\n  the checks below use the default settings")
+            args.settings, args.settings_problems = usable_config(args.config)
+            for problem in args.settings_problems:
+                print(f"settings: {problem}")
+            if args.settings_problems:
+                print("  the checks below take the default for each setting that is wrong")
         elif args.command != "config" or args.config_command != "check":
             args.settings = load_config(args.config)
         return args.handler(args)

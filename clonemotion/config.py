@@ -411,6 +411,31 @@ def load_config(explicit: str | Path | None = None) -> Config:
     return parse_config(text, str(path))
 
 
+def usable_config(explicit: str | Path | None = None) -> tuple[Config, list[str]]:
+    """The settings file that applies with each wrong setting at its default, and what is wrong
+    with it (for ``clonemotion doctor``, which looks at the devices all the same)."""
+    try:
+        return load_config(explicit), []
+    except ConfigError as error:
+        problems = [str(error)]
+    path = config_path(explicit)
+    values = {s.name: s.default for s in SETTINGS}
+    try:
+        document = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return Config(values, str(path)), problems  # nothing in it can be used
+    problems = []
+    for section, table in document.items():
+        parts = ([{section: {key: value}} for key, value in table.items()]
+                 if isinstance(table, dict) else [{section: table}])
+        for part in parts:
+            try:
+                _apply(part, values, str(path))
+            except ConfigError as error:
+                problems.append(str(error))
+    return Config(values, str(path)), problems
+
+
 def parse_config(text: str, source: str = "<config>") -> Config:
     try:
         document = tomllib.loads(text)

@@ -62,3 +62,18 @@ def test_bad_settings_name_the_file_and_the_key(text, phrase):
 def test_missing_named_file_is_an_error(tmp_path):
     with pytest.raises(ConfigError, match="no such settings file"):
         load_config(tmp_path / "absent.toml")
+
+
+def test_usable_settings_keep_what_is_right_and_say_what_is_wrong(tmp_path):
+    from clonemotion.config import usable_config
+
+    settings = tmp_path / "cabinet.toml"
+    settings.write_text('[songs]\nfolder = "library"\n[motion]\ngame_fps = "fast"\n')
+    config, problems = usable_config(settings)
+    assert config.path("songs.folder") == tmp_path / "library"  # from the file's folder
+    assert config["motion.game_fps"] == 60 and len(problems) == 1
+    assert "motion.game_fps" in problems[0]
+    settings.write_text("[songs\n")
+    config, problems = usable_config(settings)
+    assert config.path("songs.folder") == tmp_path / "songs" and "not valid TOML" in problems[0]
+    assert usable_config(tmp_path / "none.toml")[1][0].endswith("$CLONEMOTION_CONFIG")

@@ -318,13 +318,18 @@ def test_the_doctor_reports_a_wrong_setting_and_still_looks_at_the_devices(tmp_p
                                                                           monkeypatch):
     monkeypatch.setattr(doctor, "list_cameras", lambda: [])
     monkeypatch.setattr(doctor, "list_audio_outputs", lambda: ["Dummy"])
+    monkeypatch.setattr("clonemotion.tracking.usb.find_trackers", lambda vendor, backend: [])
     config = tmp_path / "cabinet.toml"
-    config.write_text('[tracker]\nsource = "usbb"\n')
+    config.write_text('[tracker]\nsource = "usbb"\nusb_vendor_id = 0x1234\n'
+                      '[audio]\nmusic_volume = "loud"\n')
     assert main(["--config", str(config), "doctor"]) == 1
-    out = capsys.readouterr().out
-    assert out.startswith("settings: ") and "tracker.source" in out.splitlines()[0]
-    assert "the checks below use the default settings" in out
-    assert "USB devices of vendor" in out and "audio outputs:\n  Dummy" in out
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("settings: ") and "tracker.source" in lines[0]
+    assert lines[1].startswith("settings: ") and "audio.music_volume" in lines[1]
+    assert lines[2] == "  the checks below take the default for each setting that is wrong"
+    assert "tracker source: auto" in lines  # the wrong one at its default
+    assert "USB devices of vendor 1234: none found" in lines  # the right one kept
+    assert "audio outputs:" in lines and "  Dummy" in lines
 
 
 def test_the_doctor_reads_the_replay_sources_recording(tmp_path):
