@@ -343,7 +343,8 @@ def test_the_doctor_reads_the_replay_sources_recording(tmp_path):
     assert any(line.startswith("replay file: cannot be played: ") and "nowhere.c3d" in line
                for line in lines)
     unset = doctor.replay_lines(settings('[tracker]\nsource = "replay"\n'))
-    assert unset == ["replay file: not set: set tracker.replay_file to a C3D recording"]
+    assert unset == ["replay file: cannot be played: the replay source plays a C3D file: set "
+                     "tracker.replay_file"]
     take = tmp_path / "take.c3d"
     seen = np.ones(5, dtype=bool)
     _, standing = calibration_pose(Body.from_stature(1.7))

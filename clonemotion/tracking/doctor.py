@@ -44,12 +44,11 @@ def diagnose(config, *, usb_backend=None, cameras: Callable[[], list[str]] | Non
 def replay_lines(config) -> list[str]:
     """Whether the replay source's recording can be played: read it as the source will."""
     from clonemotion.tracking.c3d import read_marker_c3d
+    from clonemotion.tracking.registry import replay_recording
 
-    if not config["tracker.replay_file"]:
-        return ["replay file: not set: set tracker.replay_file to a C3D recording"]
-    path = config.path("tracker.replay_file")
     try:
-        recording = read_marker_c3d(path, config["tracker.marker_map"] or None)
+        path, marker_map = replay_recording(config)
+        recording = read_marker_c3d(path, marker_map)
     except CloneMotionError as error:
         return [f"replay file: cannot be played: {error}"]
     return [f"replay file: {path}: {recording.frame_count} frames at {recording.rate_hz:g} Hz, "

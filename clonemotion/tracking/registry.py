@@ -183,16 +183,19 @@ def labeled(source, rate_hz: float, seed_pose_m: np.ndarray | None = None, confi
     return LabeledSource(source, Labeler(float(rate_hz), seed=seed_pose_m, options=options))
 
 
-def _replay(config, clock: Callable[[], float]):
-    path_setting = config["tracker.replay_file"]
-    if not path_setting:
+def replay_recording(config) -> tuple[Path, Any]:
+    """The replay source's C3D file and marker map, from the settings."""
+    if not config["tracker.replay_file"]:
         raise TrackerError("the replay source plays a C3D file: set tracker.replay_file")
+    return config.path("tracker.replay_file"), config["tracker.marker_map"] or None
+
+
+def _replay(config, clock: Callable[[], float]):
+    path, marker_map = replay_recording(config)
     try:
         from clonemotion.tracking.replay import ReplaySource
     except ImportError:
         raise TrackerError("the replay source is not available in this installation") from None
-    path = config.path("tracker.replay_file")
-    marker_map = config["tracker.marker_map"] or None
     return ReplaySource(path, paced=True, marker_map=marker_map, clock=clock)
 
 
