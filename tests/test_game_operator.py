@@ -310,7 +310,7 @@ def test_a_broken_song_is_a_message_when_reloading(cabinet):
     menu.choose("Reload songs")
     assert "bravo" in menu.view["message"] and "motion.bvh" in menu.view["message"]
     assert menu.view["title"] == "Songs"
-    assert [i["value"] for i in menu.view["items"][:3]] == ["on", "broken: check songs", "off"]
+    assert [i["value"] for i in menu.view["items"][:3]] == ["on", "not offered: broken", "off"]
     menu.choose("Check songs")
     assert menu.view["page"] == "lines"
     assert menu.view["lines"][0] == "3 songs, 1 with a problem"

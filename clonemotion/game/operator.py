@@ -740,7 +740,7 @@ class Operator:
         items = [Item(f"{number}. {self._title(entry.id)}",
                       lambda song_id=entry.id: Menu(song_id, lambda: self._one_song(song_id)),
                       "off" if not entry.enabled else "on" if entry.id in offered else
-                      "broken: check songs")
+                      "not offered: broken")
                  for number, entry in enumerate(entries, start=1)]
         return items + [Item("Reload songs", self._reload),
                         Item("Check songs", self._check),
