@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import warnings
 
 import pytest
 
@@ -44,6 +45,15 @@ BROKEN = [
     ('preview_start_s = 1.0', 'preview_start_s = 4.0', "preview_start_s: the preview runs"),
     ('bpm = 120.0', 'bpm = 120.0\nbpm = 90.0', "not valid TOML"),
     ('unit = "cm"', 'unit = "furlong"', "motion: "),
+    ('unit = "cm"', 'unit = "inch"', "motion_options.unit: in inch the dancer of motion.bvh "
+     "is 4.37 m tall (set it to the file's length unit"),
+    ('unit = "cm"', 'unit = "m"', "motion_options.unit: in m the dancer of motion.bvh is "
+     "172.00 m tall"),
+    ('unit = "cm"', 'unit = "mm"', "motion_options.unit in a song's song.toml"),
+    ('[licence]\nmusic = "CC0-1.0"\nchoreography = "CC0-1.0"\n', '',
+     "licence: is missing (add a [licence] table to the file)"),
+    ('preview_start_s = 1.0', 'preview_start_s = 4.0',
+     "the preview runs to 6.0 s, past the music's end (5.0 s) (start it by 3.0 s"),
 ]
 
 
@@ -64,6 +74,16 @@ def test_unknown_keys_warn_but_load(tmp_path):
     assert len(song.warnings) == 2
     assert "unknown key genre" in song.warnings[0]
     assert "unknown key labels[1].colour" in song.warnings[1]
+
+
+def test_a_dance_that_starts_before_the_music_is_warned_of(tmp_path):
+    folder = make_song(tmp_path, toml=SONG_TOML.replace("offset_s = 0.5", "offset_s = -1.5"))
+    with pytest.warns(SongWarning, match="first 1.5 s come before the music starts"):
+        song = load_song(folder)
+    assert any("offset_s: the dance's first 1.5 s" in note for note in song.warnings)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # at 0 or later: nothing to say
+        load_song(make_song(tmp_path, "on-time"))
 
 
 def test_broken_media_is_caught(tmp_path):

@@ -203,7 +203,8 @@ def map_to_game(motion: Motion, rig: str | Mapping[str, str] = "auto") -> Mapped
         raise SkeletonMappingError(
             f"the bones ending at {', '.join(short)} are shorter than 1 cm after mapping with "
             f"the {rig_name!r} rig: either the map points two game joints at one source joint "
-            "or the file's length unit is wrong (see --unit)")
+            "or the file's length unit is wrong (--unit on the command line, "
+            "motion_options.unit in a song's song.toml)")
     root, quats = pose_from_positions(skeleton, points)
     mapped = Motion(skeleton, motion.fps, root, quats)
     error = np.linalg.norm(mapped.positions_m - points, axis=-1)

@@ -105,6 +105,7 @@ class _Checker:
             if required:
                 typo = difflib.get_close_matches(key, list(self.table), n=1)
                 hint = (f"the file has {self.prefix}{typo[0]}: a typo?" if typo
+                        else f"add a [{key}] table to the file" if kind is dict
                         else f"add {key} = … to the file")
                 raise self.fail(key, "is missing", hint=hint)
             return default
@@ -219,14 +220,22 @@ def _labels(path: Path, entries: list[Any], notes: list[str]) -> tuple[Label, ..
 def _check_media(song: Song, path: Path) -> Song:
     import soundfile
 
+    from clonemotion.kinematics.body import MAX_STATURE_M, MIN_STATURE_M, skeleton_stature_m
     from clonemotion.motion import map_to_game, read_bvh
 
     try:
-        motion = read_bvh(song.motion_file, unit=song.motion_unit,
-                          drop_first_frame=song.drop_first_frame).motion
-        map_to_game(motion, song.rig)
+        bvh = read_bvh(song.motion_file, unit=song.motion_unit,
+                       drop_first_frame=song.drop_first_frame)
+        mapped = map_to_game(bvh.motion, song.rig).motion
     except CloneMotionError as error:
         raise SongError(path, f"motion: {error}") from None
+    motion = bvh.motion
+    stature_m = skeleton_stature_m(mapped.skeleton)
+    if not MIN_STATURE_M <= stature_m <= MAX_STATURE_M:
+        raise SongError(path, f"motion_options.unit: in {bvh.unit} the dancer of "
+                        f"{song.motion_file.name} is {stature_m:.2f} m tall",
+                        hint="set it to the file's length unit: m, cm, mm, inch or cmu, or "
+                        "\"auto\" to guess it from the body's size")
     try:
         info = soundfile.info(str(song.music_file))
     except (RuntimeError, soundfile.LibsndfileError) as error:
@@ -241,10 +250,21 @@ def _check_media(song: Song, path: Path) -> Song:
         raise SongError(path, f"offset_s: the dance ends at {dance_end_s:.1f} s of music, "
                         f"but the music lasts {music_s:.1f} s")
     if song.preview_start_s + song.preview_length_s > music_s:
-        raise SongError(path, f"preview_start_s: the preview runs past the music's end "
-                        f"({music_s:.1f} s)")
+        raise SongError(path, f"preview_start_s: the preview runs to "
+                        f"{song.preview_start_s + song.preview_length_s:.1f} s, past the "
+                        f"music's end ({music_s:.1f} s)", hint=f"start it by "
+                        f"{max(0.0, music_s - song.preview_length_s):.1f} s or shorten "
+                        "preview_length_s")
     for number, label in enumerate(song.labels, start=1):
         if label.end_s > music_s:
             raise SongError(path, f"labels[{number}].end_s: {label.end_s:g} s is after the "
                             f"music's end ({music_s:.1f} s)")
-    return replace(song, music_duration_s=music_s, motion_duration_s=motion.duration_s)
+    notes = []
+    if song.offset_s < 0:
+        notes.append(f"{path}: offset_s: the dance's first {-song.offset_s:.1f} s come before "
+                     "the music starts and are never danced (cut them from the motion, or set "
+                     "offset_s to 0 or more)")
+    for note in notes:
+        warnings.warn(note, SongWarning, stacklevel=3)
+    return replace(song, music_duration_s=music_s, motion_duration_s=motion.duration_s,
+                   warnings=song.warnings + tuple(notes))
