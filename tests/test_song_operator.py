@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -264,3 +266,41 @@ def test_music_without_audio_is_refused(tmp_path):
     soundfile.write(song / "music.wav", np.zeros((0, 1)), 8000)
     with pytest.raises(SongError, match="holds no audio"):
         load_song(song)
+
+
+def test_import_refuses_music_shorter_than_the_dance_and_a_wrong_unit(library, tmp_path, corpus):
+    import soundfile
+
+    from clonemotion.songs.operator import import_bvh
+
+    bvh = corpus / "bvh" / "cmu_143_35.bvh"
+    short = tmp_path / "short.wav"
+    soundfile.write(short, np.zeros((8000 * 2, 1)), 8000)
+    with pytest.raises(SongError) as caught:
+        import_bvh(bvh, library, title="Macarena", music=short)
+    message = str(caught.value)
+    assert message.startswith(f"{short}: lasts 2.0 s, but the dance lasts ")
+    assert "give music at least as long as the dance" in message
+    with pytest.raises(SongError, match=r"in m its dancer is \d+\.\d\d m tall \(give the "
+                                        r"file's length unit with --unit"):
+        import_bvh(bvh, library, title="Macarena", unit="m")
+    assert SongList.load(library).ids() == [] and not (library / "macarena").exists()
+
+
+def test_an_imported_song_that_fails_its_check_names_what_it_was_made_from(library, tmp_path,
+                                                                          monkeypatch):
+    import clonemotion.songs.operator as operator
+    from clonemotion.motion import write_bvh
+    from tests.test_rigs import dancing
+
+    def failing_check(folder):
+        raise SongError(Path(folder) / "song.toml", "offset_s: a fault of the made song")
+
+    bvh = tmp_path / "dance.bvh"
+    write_bvh(bvh, dancing(frames=91))
+    monkeypatch.setattr(operator, "load_song", failing_check)
+    with pytest.raises(SongError) as caught:
+        operator.import_bvh(bvh, library, title="Dance", bpm=120.0)
+    assert str(caught.value) == f"the song made from {bvh}: song.toml: offset_s: a fault of " \
+        "the made song"
+    assert SongList.load(library).ids() == []

@@ -20,6 +20,7 @@ from scipy.signal import find_peaks
 from clonemotion.atomicfile import write_atomic
 from clonemotion.errors import CloneMotionError, SongError, SongWarning
 from clonemotion.kinematics import GAME_JOINTS
+from clonemotion.kinematics.body import MAX_STATURE_M, MIN_STATURE_M, skeleton_stature_m
 from clonemotion.motion import Motion, map_to_game, read_bvh, write_bvh
 from clonemotion.songs.library import SongList
 from clonemotion.songs.package import SONG_FILE, SONG_ID, Song, load_song
@@ -68,10 +69,11 @@ def _free_id(folder: Path, song_id: str, hint: str, where: Path | None = None) -
 
 
 def _install(folder: Path, song_id: str, songs: SongList, fill: Callable[[Path], None],
-             progress: Progress, origin: str) -> Song:
+             progress: Progress, origin: Path | str) -> Song:
     """Make the song in a staging folder inside the library, check it, move it into place in
-    one rename and list it: the library gets the whole song or nothing. Errors name
-    ``origin`` (what the operator gave) rather than the staging folder."""
+    one rename and list it: the library gets the whole song or nothing. Errors name what the
+    operator gave rather than the staging folder: ``origin``, a song folder (its files in the
+    staged ones' place) or what the song is made from."""
     staging = Path(tempfile.mkdtemp(prefix=".incoming-", dir=folder))
     try:
         staged = staging / song_id
@@ -83,7 +85,10 @@ def _install(folder: Path, song_id: str, songs: SongList, fill: Callable[[Path],
                 warnings.simplefilter("ignore", SongWarning)  # shown once, from the library
                 load_song(staged)
         except SongError as error:
-            raise SongError(None, str(error).replace(str(staged), origin)) from None
+            if isinstance(origin, Path):
+                raise SongError(None, str(error).replace(str(staged), str(origin))) from None
+            said = str(error).replace(f"{staged}{os.sep}", "")  # "ORIGIN: song.toml: ..."
+            raise SongError(None, f"{origin}: {said}") from None
         os.replace(staged, folder / song_id)
     finally:
         shutil.rmtree(staging, ignore_errors=True)
@@ -117,7 +122,7 @@ def add_song(source: Path, folder: Path, *, max_file_mb: int,
             destination.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(real, destination)
 
-    return _install(folder, song_id, songs, copy, progress, str(source))
+    return _install(folder, song_id, songs, copy, progress, source)
 
 
 def _files_to_copy(source: Path, max_bytes: int) -> list[tuple[Path, Path]]:
@@ -194,6 +199,16 @@ def detect_tempo_bpm(motion: Motion, low_bpm: float = 70.0, high_bpm: float = 18
     return float(bpm)
 
 
+def _music_length_s(path: Path) -> float:
+    import soundfile
+
+    try:
+        return soundfile.info(str(path)).duration
+    except (RuntimeError, soundfile.LibsndfileError) as error:
+        raise SongError(path, f"does not decode as music ({error})",
+                        hint="convert it to Ogg Vorbis or WAV") from None
+
+
 def slug(title: str) -> str:
     """A song id from a title: "Chicken Dance!" → "chicken-dance" ("" when nothing is left)."""
     return re.sub(r"[^a-z0-9]+", "-", title.lower()).strip("-")[:63].strip("-")
@@ -224,15 +239,26 @@ def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None =
         raise SongError(None, f"--bpm {bpm:g} is not a dance tempo",
                         hint="give one from 20 to 400 beats per minute")
     progress(f"reading {bvh_path}")
-    source = read_bvh(bvh_path, unit=unit, drop_first_frame=drop_first_frame).motion
+    bvh = read_bvh(bvh_path, unit=unit, drop_first_frame=drop_first_frame)
+    source = bvh.motion
     progress("mapping onto the game skeleton")
     mapped = map_to_game(source, rig)
+    stature_m = skeleton_stature_m(mapped.motion.skeleton)
+    if not MIN_STATURE_M <= stature_m <= MAX_STATURE_M:
+        raise SongError(bvh_path, f"in {bvh.unit} its dancer is {stature_m:.2f} m tall",
+                        hint="give the file's length unit with --unit: m, cm, mm, inch or cmu")
     if mapped.rig == "cmu" and not drop_first_frame:
         progress("note: CMU conversions add a T-pose as frame 0; --drop-first-frame drops it")
     motion = mapped.motion.resampled(fps)
     if bpm is None:
         bpm = round(detect_tempo_bpm(source), 2)
         progress(f"tempo found: {bpm:g} beats per minute")
+    if music is not None:
+        music_s = _music_length_s(Path(music))
+        if music_s + 0.5 < motion.duration_s:
+            raise SongError(music, f"lasts {music_s:.1f} s, but the dance lasts "
+                            f"{motion.duration_s:.1f} s", hint="give music at least as long "
+                            "as the dance, or leave out --music for a click track")
 
     def write(staged: Path) -> None:
         write_bvh(staged / "motion.bvh", motion)
