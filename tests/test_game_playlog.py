@@ -20,7 +20,7 @@ from clonemotion.cli import main
 from clonemotion.errors import ConfigError, MarkerFileError, SongError
 from clonemotion.evaluate import EvaluationSettings
 from clonemotion.game import PlaySetup, Session, prepare_chart
-from clonemotion.game.playlog import read_play, replay_frames, write_play
+from clonemotion.game.playlog import list_plays, read_play, replay_frames, write_play
 from clonemotion.kinematics import Body
 from clonemotion.tracking.frame import MarkerFrame
 from tests.evaluate_players import SONGS, STATURE_M, setup, take
@@ -108,6 +108,9 @@ def test_two_plays_in_one_second_get_two_folders(tmp_path):
     first = write_play(tmp_path, s.song, play_setup, session, WHEN)
     second = write_play(tmp_path, s.song, play_setup, session, WHEN)
     assert first != second and second.name.endswith("-2")
+    later = [write_play(tmp_path, s.song, play_setup, session, WHEN) for _ in range(9)]
+    assert later[-1].name.endswith("-11")
+    assert [path for path, _ in list_plays(tmp_path)] == [first, second, *later]  # in order
 
 
 def test_the_replay_command_checks_the_play_and_writes_the_same_json_twice(recorded, tmp_path,

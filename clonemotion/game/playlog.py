@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shutil
 import tomllib
 from dataclasses import dataclass, fields
@@ -191,7 +192,9 @@ def list_plays(plays_folder: str | Path) -> list[tuple[Path, dict]]:
     folder = Path(plays_folder)
     if not folder.is_dir():
         return found
-    for candidate in sorted(folder.iterdir()):
+    # names are the time, the song and (a second play in that second) -2, -3, ...: by number
+    for candidate in sorted(folder.iterdir(), key=lambda path: [
+            int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.name)]):
         if candidate.name.startswith(".") or not (candidate / PLAY_FILE).is_file():
             continue
         try:
