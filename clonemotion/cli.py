@@ -295,6 +295,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default: the tracker.source setting)")
     record.add_argument("--song", help="the song the synthetic source dances (its id in the "
                         "songs folder, or its folder)")
+    record.add_argument("--height", type=float, help="with --song: the synthetic dancer's "
+                        "height in metres, the song's dance retargeted onto that body as the "
+                        "game does (default: the dance at its own size, said at the start)")
     record.add_argument("--folder", type=Path, help="the songs folder (default: the "
                         "songs.folder setting)")
     record.set_defaults(handler=_record)
@@ -1108,12 +1111,25 @@ def _record(args: argparse.Namespace) -> int:
     if args.out.is_dir() or not args.out.parent.is_dir():
         raise ConfigError(f"--out {args.out}: name a file in an existing folder")
     motion = None
+    if args.height is not None and args.song is None:
+        raise ConfigError("--height is the height of the synthetic dancer of --song: give "
+                          "--song too")
     if args.song is not None:
+        from clonemotion.body import calibration_of_body
+        from clonemotion.game.session import prepare_play
+        from clonemotion.kinematics import Body
+        from clonemotion.kinematics.body import skeleton_stature_m
         from clonemotion.songs import load_song
         from clonemotion.songs.derived import reference_motion
 
         folder = Path(args.song) if Path(args.song).is_dir() else _song_folder(args, args.song)
-        motion = reference_motion(load_song(folder, check_media=False))
+        song = load_song(folder, check_media=False)
+        if args.height is None:
+            motion = reference_motion(song)
+        else:
+            motion, _ = prepare_play(song, calibration_of_body(Body.from_stature(args.height)))
+        print(f"the synthetic dancer is {skeleton_stature_m(motion.skeleton):.2f} m tall "
+              "(replay --height takes the same)", file=sys.stderr)
     source = open_source(args.settings, args.source, motion=motion)
     print(f"recording from {source.name}"
           + (f" for {args.seconds:g} s" if args.seconds else "; Ctrl-C stops") + " ...",
@@ -1134,6 +1150,10 @@ def _record(args: argparse.Namespace) -> int:
     seen = sum(int(f.visible.sum()) for f in grid) / (5 * len(grid))
     print(f"wrote {args.out}: {len(grid)} frames at {rate_hz:g} Hz ({len(grid) - len(frames)} "
           f"lost on the way), markers seen in {seen:.0%} of the samples")
+    lasted_s = grid[-1].t_s - grid[0].t_s
+    if args.seconds is not None and lasted_s + 2.0 / rate_hz < args.seconds:
+        print(f"the source stopped after {lasted_s:.1f} s, before the {args.seconds:g} s asked "
+              "(its dance or recording ended)", file=sys.stderr)
     return 0
 
 

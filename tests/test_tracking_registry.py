@@ -249,9 +249,32 @@ def test_record_writes_the_synthetic_dancer_as_c3d(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
 
 
+def test_record_dances_the_song_on_a_body_of_the_height_asked_and_says_it(tmp_path, capsys):
+    from clonemotion.tracking.c3d import read_marker_c3d
+
+    heads = {}
+    for height in ("1.50", "1.90"):
+        out = tmp_path / f"take-{height}.c3d"
+        assert main(["record", "--out", str(out), "--seconds", "0.2", "--source", "synthetic",
+                     "--song", "first-steps", "--folder", str(SONGS), "--height", height]) == 0
+        assert f"the synthetic dancer is {height} m tall" in capsys.readouterr().err
+        heads[height] = np.median(read_marker_c3d(out, up="y").positions_m[:, 0, 1])
+    assert heads["1.90"] - heads["1.50"] == pytest.approx(0.40, abs=0.04)
+
+
+def test_record_says_when_the_dance_ends_before_the_seconds_asked(tmp_path, capsys):
+    from tests.songs_fixtures import make_song
+
+    song = make_song(tmp_path)  # 3 s of dance
+    assert main(["record", "--out", str(tmp_path / "take.c3d"), "--seconds", "3.5",
+                 "--source", "synthetic", "--song", str(song)]) == 0
+    assert "the source stopped after 3.0 s, before the 3.5 s asked" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("argv, phrase", [
     (["--source", "camera"], "run `clonemotion calibrate cameras`"),
     (["--seconds", "-1"], "positive number"),
+    (["--source", "synthetic", "--height", "1.6"], "give --song too"),
 ])
 def test_record_errors_are_one_line(tmp_path, capsys, argv, phrase):
     code = main(["record", "--out", str(tmp_path / "x.c3d")] + argv)
