@@ -128,7 +128,8 @@ def test_an_unknown_label_lists_the_labels_the_file_has(corpus):
     with pytest.raises(MarkerFileError, match=r"has no label 'NOSE'.*Derrick:LFHD") as caught:
         read_marker_c3d(path, TENNIS_MAP.replace("LFIN", "NOSE"))
     assert str(path) in str(caught.value)
-    with pytest.raises(MarkerFileError, match="has no label 'head'"):
+    with pytest.raises(MarkerFileError, match=r"has no label 'head' \(say which labels are "
+                                              r"the five markers with a marker map"):
         read_marker_c3d(path)  # no map: the file must have the five labels
 
 

@@ -278,7 +278,10 @@ def _find_label(wanted: str, labels: Sequence[str], path: Path) -> int:
                               f"{', '.join(labels[i] for i in suffixed)}",
                               hint="write the full label in the marker map")
     shown = ", ".join(labels[:60]) + (" ..." if len(labels) > 60 else "")
-    raise MarkerFileError(path, f"has no label {wanted!r}", hint=f"its labels are {shown}")
+    raise MarkerFileError(path, f"has no label {wanted!r}",
+                          hint="say which labels are the five markers with a marker map "
+                          "(--marker-map, or the tracker.marker_map setting), e.g. "
+                          f"head=LFHD+RFHD,left_hand=LFIN,...; its labels are {shown}")
 
 
 def _detect_up(positions_m: np.ndarray, path: Path) -> str:
