@@ -124,5 +124,5 @@ def test_a_changed_unit_in_song_toml_maps_the_dance_again(tmp_path):
     in_cm = reference_motion(load_song(folder))
     text = (folder / "song.toml").read_text()
     (folder / "song.toml").write_text(text.replace('unit = "cm"', 'unit = "inch"'))
-    in_inches = reference_motion(load_song(folder))
+    in_inches = reference_motion(load_song(folder, check_media=False))  # no human size
     np.testing.assert_allclose(in_inches.skeleton.offsets_m, in_cm.skeleton.offsets_m * 2.54)

@@ -32,9 +32,9 @@ A script is TOML::
 
 The presses are taken in order, and so are the screenshots: each waits for its time, or for
 its screen to be up for ``after_s`` (counted from when it last came up), after the one before
-it. The host stops at ``end_s``, or once every
-press is done and the cabinet is back in its attract loop; presses never done (the cabinet
-went another way than the script expected) are reported.
+it. The host stops at ``end_s``, or once every press is done and the cabinet is back in its
+attract loop; presses never done (the cabinet went another way than the script expected) are
+reported.
 """
 
 from __future__ import annotations

@@ -221,18 +221,15 @@ def _check_media(song: Song, path: Path) -> Song:
     import soundfile
 
     from clonemotion.kinematics.body import MAX_STATURE_M, MIN_STATURE_M, skeleton_stature_m
-    from clonemotion.motion import map_to_game, read_bvh
+    from clonemotion.songs.derived import reference_motion
 
     try:
-        bvh = read_bvh(song.motion_file, unit=song.motion_unit,
-                       drop_first_frame=song.drop_first_frame)
-        mapped = map_to_game(bvh.motion, song.rig).motion
+        motion = reference_motion(song)  # read and mapped once, then from the song's cache
     except CloneMotionError as error:
         raise SongError(path, f"motion: {error}") from None
-    motion = bvh.motion
-    stature_m = skeleton_stature_m(mapped.skeleton)
+    stature_m = skeleton_stature_m(motion.skeleton)
     if not MIN_STATURE_M <= stature_m <= MAX_STATURE_M:
-        raise SongError(path, f"motion_options.unit: in {bvh.unit} the dancer of "
+        raise SongError(path, f"motion_options.unit: in {song.motion_unit} the dancer of "
                         f"{song.motion_file.name} is {stature_m:.2f} m tall",
                         hint="set it to the file's length unit: m, cm, mm, inch or cmu, or "
                         "\"auto\" to guess it from the body's size")
