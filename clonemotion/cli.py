@@ -69,7 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"clonemotion {__version__}")
     parser.add_argument("--config", help="settings file (default: $CLONEMOTION_CONFIG or "
                         "./config.toml)")
-    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    # not required here, so that an unknown option is named as that (main asks for a command)
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     motion = commands.add_parser("motion", help="inspect and convert motion files (BVH)")
     motion_commands = motion.add_subparsers(dest="motion_command", metavar="ACTION",
@@ -1192,6 +1193,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("OPENCV_LOG_LEVEL", "ERROR")  # its warnings are ours to say, in words
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command is None:
+        parser.error("give a COMMAND: clonemotion --help lists them")
     try:
         args.settings_problems = []
         if args.command == "doctor":  # a wrong setting is one of the things it is there to tell

@@ -171,3 +171,12 @@ def test_the_settings_file_may_be_named_after_the_command_too(tmp_path, capsys):
         assert f"# settings from {settings}" in out and "motion.game_fps = 50" in out
     assert main(["config", "show"]) == 0  # given nowhere: the default place
     assert "motion.game_fps = 60" in capsys.readouterr().out
+
+
+def test_an_unknown_option_is_named_and_no_command_is_asked_for(capsys):
+    with pytest.raises(SystemExit):
+        main(["--bogus"])
+    assert "unrecognized arguments: --bogus" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main([])
+    assert "give a COMMAND: clonemotion --help lists them" in capsys.readouterr().err
