@@ -117,37 +117,37 @@ def write_forever(folder: Path, seed: int) -> None:
     list_edits = settings_changes = 0
     play_id = None
     parent = os.getppid()
-    print("ready", flush=True)
+    POWER_CUT.say("ready")
     for _ in range(100_000):  # a writer whose killer went away stops by itself
         if os.getppid() != parent:
             break
         now += timedelta(seconds=1)
         write = rng.choice(WRITES)
         if write == "coin":
-            print(f"coin {credits.insert_coin(now).coin_id}", flush=True)
+            POWER_CUT.say(f"coin {credits.insert_coin(now).coin_id}")
         elif write == "game" and credits.can_start_game():
-            print(f"game {credits.start_game(now).game_id}", flush=True)
+            POWER_CUT.say(f"game {credits.start_game(now).game_id}")
         elif write == "play":
             song = rng.choice(SONG_IDS)
             score = round(rng.uniform(0.0, 100.0), 1)
             play_id = store.record_play(now, song, score=score, grade="B", moment_score=score,
                                         stages=1)
-            print(f"play {play_id}", flush=True)
+            POWER_CUT.say(f"play {play_id}")
         elif write == "score":
             song = rng.choice(SONG_IDS)
             score = round(rng.uniform(0.0, 100.0), 1)
             name = rng.choice(["ACE", "BO", "ZED", "K 9", "ANON"])
             place = store.add_high_score(song, name, score, now, play_id=play_id)
-            print(f"score {song} {score!r} {name.replace(' ', '_')} {place}", flush=True)
+            POWER_CUT.say(f"score {song} {score!r} {name.replace(' ', '_')} {place}")
         elif write == "songlist":
             songs = SongList.load(folder / "songs")
             songlist_edit(seed, list_edits)(songs)
             songs.save()
-            print(f"songlist {list_edits}", flush=True)
+            POWER_CUT.say(f"songlist {list_edits}")
             list_edits += 1
         elif write == "settings":
             config = change_settings(config, settings_change(seed, settings_changes))
-            print(f"settings {settings_changes}", flush=True)
+            POWER_CUT.say(f"settings {settings_changes}")
             settings_changes += 1
     os._exit(0)
 
@@ -206,10 +206,10 @@ def zygote(folder: Path) -> None:
                 traceback.print_exc()
             finally:
                 os._exit(1)
-        print(f"pid {pid}", flush=True)
+        POWER_CUT.say(f"pid {pid}")
         _, status = os.waitpid(pid, 0)
         code = -os.WTERMSIG(status) if os.WIFSIGNALED(status) else os.WEXITSTATUS(status)
-        print(f"ended {code}", flush=True)
+        POWER_CUT.say(f"ended {code}")
 
 
 # --- the check -------------------------------------------------------------------------------

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import random
 import signal
 import subprocess
@@ -52,19 +53,25 @@ def _light_imports():
     return Store, Credits, rules
 
 
+def say(line: str) -> None:
+    """One line to the killer in one write: a SIGKILL cannot leave half of it, even with
+    PYTHONUNBUFFERED set (print then writes the text and the newline apart)."""
+    os.write(sys.stdout.fileno(), f"{line}\n".encode())
+
+
 def child(path: Path, seed: int) -> None:
     Store, Credits, rules = _light_imports()
     rng = random.Random(seed)
     credits = Credits(Store(path), rules)
     now = START + timedelta(minutes=seed % 100_000)
-    print("ready", flush=True)
+    say("ready")
     while True:
         now += timedelta(seconds=1)
         inserted = credits.insert_coin(now)
-        print(f"coin {inserted.coin_id}", flush=True)
+        say(f"coin {inserted.coin_id}")
         if rng.random() < 0.5 and credits.can_start_game():
             game = credits.start_game(now)
-            print(f"game {game.game_id}", flush=True)
+            say(f"game {game.game_id}")
 
 
 class Writer:

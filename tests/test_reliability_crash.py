@@ -24,6 +24,15 @@ def test_killing_the_writer_at_random_loses_nothing_and_tears_no_file(tmp_path):
     assert all(count > 0 for count in writes.values()), writes
 
 
+def test_a_writers_line_goes_out_in_one_write_so_a_kill_cannot_split_it(monkeypatch):
+    """With PYTHONUNBUFFERED, print writes the text and the newline apart: a kill between the
+    two ran the killer's "ended -9" onto the writer's last line, and the run waited forever."""
+    written = []
+    monkeypatch.setattr(CRASH.POWER_CUT.os, "write", lambda fd, data: written.append(data))
+    CRASH.POWER_CUT.say("coin 90")
+    assert written == [b"coin 90\n"]
+
+
 def test_the_check_sees_a_torn_file_and_a_file_two_versions_on(tmp_path):
     CRASH.prepare(tmp_path)
     scratch = tmp_path / "scratch"
