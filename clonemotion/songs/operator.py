@@ -20,10 +20,9 @@ from scipy.signal import find_peaks
 from clonemotion.atomicfile import write_atomic
 from clonemotion.errors import CloneMotionError, SongError, SongWarning
 from clonemotion.kinematics import GAME_JOINTS
-from clonemotion.kinematics.body import MAX_STATURE_M, MIN_STATURE_M, skeleton_stature_m
 from clonemotion.motion import Motion, map_to_game, read_bvh, write_bvh
 from clonemotion.songs.library import SongList
-from clonemotion.songs.package import SONG_FILE, SONG_ID, Song, load_song
+from clonemotion.songs.package import SONG_FILE, SONG_ID, Song, load_song, unhuman_stature_m
 
 Progress = Callable[[str], None]
 _MAX_FILES = 64
@@ -243,8 +242,8 @@ def import_bvh(bvh_path: Path, folder: Path, *, title: str, music: Path | None =
     source = bvh.motion
     progress("mapping onto the game skeleton")
     mapped = map_to_game(source, rig)
-    stature_m = skeleton_stature_m(mapped.motion.skeleton)
-    if not MIN_STATURE_M <= stature_m <= MAX_STATURE_M:
+    stature_m = unhuman_stature_m(mapped.motion.skeleton)
+    if stature_m is not None:
         raise SongError(bvh_path, f"in {bvh.unit} its dancer is {stature_m:.2f} m tall",
                         hint="give the file's length unit with --unit: m, cm, mm, inch or cmu")
     if mapped.rig == "cmu" and not drop_first_frame:

@@ -43,9 +43,12 @@ import tomllib
 import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clonemotion.errors import CloneMotionError, SongError, SongWarning
+
+if TYPE_CHECKING:
+    from clonemotion.kinematics import Skeleton
 
 SONG_FILE = "song.toml"
 SONG_ID = re.compile(r"^[a-z0-9][a-z0-9-]{0,62}$")
@@ -217,18 +220,26 @@ def _labels(path: Path, entries: list[Any], notes: list[str]) -> tuple[Label, ..
     return tuple(labels)
 
 
+def unhuman_stature_m(skeleton: Skeleton) -> float | None:
+    """How tall a game skeleton's dancer is when no person is that tall (the motion's length
+    unit is wrong), else None."""
+    from clonemotion.kinematics.body import MAX_STATURE_M, MIN_STATURE_M, skeleton_stature_m
+
+    stature_m = skeleton_stature_m(skeleton)
+    return None if MIN_STATURE_M <= stature_m <= MAX_STATURE_M else stature_m
+
+
 def _check_media(song: Song, path: Path) -> Song:
     import soundfile
 
-    from clonemotion.kinematics.body import MAX_STATURE_M, MIN_STATURE_M, skeleton_stature_m
     from clonemotion.songs.derived import reference_motion
 
     try:
         motion = reference_motion(song)  # read and mapped once, then from the song's cache
     except CloneMotionError as error:
         raise SongError(path, f"motion: {error}") from None
-    stature_m = skeleton_stature_m(motion.skeleton)
-    if not MIN_STATURE_M <= stature_m <= MAX_STATURE_M:
+    stature_m = unhuman_stature_m(motion.skeleton)
+    if stature_m is not None:
         raise SongError(path, f"motion_options.unit: in {song.motion_unit} the dancer of "
                         f"{song.motion_file.name} is {stature_m:.2f} m tall",
                         hint="set it to the file's length unit: m, cm, mm, inch or cmu, or "
