@@ -294,7 +294,7 @@ def test_removing_a_song_asks_first_and_no_keeps_it(cabinet):
     assert menu.view["page"] == "confirm" and menu.view["index"] == 0  # starts on No
     menu.press(Action.START)
     assert (cabinet.songs_folder / "alpha").is_dir()
-    assert menu.view["title"] == "alpha"
+    assert menu.view["title"] == "Alpha Song"  # the song's page, under its title
     menu.choose("Remove")
     menu.pick("Yes")
     assert not (cabinet.songs_folder / "alpha").exists()

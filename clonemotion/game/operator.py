@@ -738,7 +738,8 @@ class Operator:
         entries = self._listed()  # unreadable: the page says why (Menu.notice)
         offered = {song.id for song in self.cabinet.songs}
         items = [Item(f"{number}. {self._title(entry.id)}",
-                      lambda song_id=entry.id: Menu(song_id, lambda: self._one_song(song_id)),
+                      lambda song_id=entry.id: Menu(self._title(song_id),
+                                                    lambda: self._one_song(song_id)),
                       "off" if not entry.enabled else "on" if entry.id in offered else
                       "not offered: broken")
                  for number, entry in enumerate(entries, start=1)]
