@@ -997,8 +997,11 @@ def _print_problems(machine) -> None:
     for problem in machine.cabinet.messages:
         print(f"clonemotion: {problem}", file=sys.stderr)
     if not machine.cabinet.songs:
-        print("clonemotion: no song can be played: the cabinet takes no game until the song "
-              "list offers one (clonemotion songs check)", file=sys.stderr)
+        why = ("clonemotion songs check says what is wrong" if machine.cabinet.messages else
+               "the song list offers none: clonemotion songs enable ID, or the operator "
+               "menu's Songs page")
+        print(f"clonemotion: no song can be played: the cabinet takes no game until one can "
+              f"({why})", file=sys.stderr)
 
 
 def _play_window(args: argparse.Namespace) -> int:
@@ -1039,6 +1042,8 @@ def _play_window(args: argparse.Namespace) -> int:
     with ExitStack() as stack:
         window = Window.from_config(settings)
         stack.callback(window.close)
+        for note in window.notes:  # the operator's, not the players': not on the screens
+            print(f"clonemotion: display: {note}", file=sys.stderr)
         renderer = window_renderer(window)
         stack.callback(renderer.release)
         mixer = open_mixer(settings)

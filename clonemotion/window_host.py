@@ -219,7 +219,6 @@ class WindowHost:
             self.scripted.dance(machine, now)
             self.scripted.follow(machine)
         status.extend(self.audio.status())
-        status.extend(getattr(self.window, "notes", ()))
         view = self.viewer.view(machine, now, status)
         self.last_view = view
         self.audio.update(view, host_s)

@@ -229,7 +229,7 @@ def test_a_scripted_game_in_the_host_reaches_the_song_and_takes_its_screenshot(t
     view = host.last_view
     assert view.state == "play" and view.dance is not None
     assert "no sound: running on the system clock" in view.status
-    assert "vsync is not available here" in view.status
+    assert "vsync is not available here" not in view.status  # the operator's: not on screen
     assert host.window.flips == len(host.renderer.views)
 
 
