@@ -20,6 +20,7 @@ from clonemotion.game.states import (
     ATTRACT_SCREENS,
     FLOW,
     NAME_TIMEOUT_S,
+    RESULTS_S,
     SCREENS,
     SELECT_TIMEOUT_S,
 )
@@ -181,11 +182,13 @@ def test_start_without_a_credit_does_nothing_and_a_coin_makes_one(songs):
     assert names(machine) == [("attract", "start", "calibration")]
 
 
-def test_a_coin_is_said_on_the_screen_for_a_moment(songs):
+def test_what_is_said_shows_for_a_moment_and_a_coin_only_in_the_credit_line(songs):
     machine = cabinet_machine(songs)
     machine.action(Action.COIN, 2.0)
-    assert machine.view(5.9)["notices"] == ["credits 1"]
-    assert machine.view(6.1)["notices"] == []
+    assert machine.view(2.1)["notices"] == [] and machine.view(2.1)["credits"] == "CREDITS 1"
+    machine.cabinet.say("calibration timed out: playing with an average body", 3.0)
+    assert machine.view(6.9)["notices"] == ["calibration timed out: playing with an average body"]
+    assert machine.view(7.1)["notices"] == []
 
 
 def test_with_no_song_to_play_start_keeps_the_credit_and_says_to_call_the_operator():
@@ -196,8 +199,11 @@ def test_with_no_song_to_play_start_keeps_the_credit_and_says_to_call_the_operat
     machine.action(Action.START, 2.0)
     assert machine.state.name == "attract" and machine.cabinet.credits.credits == 1
     assert "call the operator" in machine.view(2.5)["notices"][-1]
-    run(machine, 120.0)  # the attract loop goes round without a demo to dance
-    assert machine.state.name == "attract"
+    shown = set()
+    for now_s in np.arange(3.0, 200.0, 1.0):  # the attract loop goes round without a demo
+        run(machine, float(now_s))
+        shown.add(machine.view(float(now_s))["screen"])
+    assert machine.state.name == "attract" and shown == {"logo", "how_to_play", "high_scores"}
 
 
 def a_game_started(songs, scores=None):
@@ -291,6 +297,8 @@ def test_a_whole_game_song_results_name_entry_and_game_over(songs):
     assert machine.state.name == "results"
     result = machine.cabinet.result
     assert result.score < 50  # standing still is no dance
+    entered = machine.transitions[-1].t_s
+    assert machine.view(entered + 2.0)["time_left_s"] == pytest.approx(RESULTS_S - 2.0)
     machine.action(Action.START, machine.transitions[-1].t_s + 1.0)
     assert machine.state.name == "name_entry"
     t = machine.transitions[-1].t_s

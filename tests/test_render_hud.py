@@ -215,6 +215,36 @@ def test_what_the_cabinet_just_said_shows_with_the_status_lines(hud, ctx, views)
         assert near(pixels[box(hud.regions["status"])], AMBER, 50).sum() > 40, name
 
 
+def test_the_prompt_stays_above_the_status_lines_however_many_there_are(hud, ctx, views):
+    logo = views["attract_logo"]
+    for lines in (0, 1, 4):
+        view = dataclasses.replace(logo, now_s=0.0, status=tuple(
+            f"status line {k}" for k in range(lines)), screen=MappingProxyType(
+            {**logo.screen, "no_songs": True, "can_start": False}))
+        draw(hud, ctx, view)
+        [(_, _, prompt_y)] = [(t, x, y) for t, x, y in hud.shown
+                              if t == "NO SONGS: CALL THE OPERATOR"]
+        prompt_bottom = prompt_y + hud.texts.line_height(hud.size(34))
+        status_top = hud.regions["status"][1] if lines else H
+        assert prompt_bottom <= status_top, lines
+
+
+def test_the_results_say_how_to_go_on_and_how_long_they_stay(hud, ctx, views):
+    results = views["results"]
+    draw(hud, ctx, dataclasses.replace(results, screen=MappingProxyType(
+        {**results.screen, "time_left_s": 7.2})))
+    assert "START: go on   7" in shown(hud)
+
+
+def test_high_scores_are_under_the_songs_titles(hud, ctx, views):
+    logo = views["attract_logo"]
+    view = dataclasses.replace(logo, screen=MappingProxyType(
+        {**logo.screen, "screen": "high_scores", "high_scores": {"first-steps": [("ACE", 91.0)]},
+         "song_titles": {"first-steps": "First Steps"}}))
+    draw(hud, ctx, view)
+    assert "First Steps" in shown(hud) and "first-steps" not in shown(hud)
+
+
 def test_with_no_songs_the_prompt_says_to_call_the_operator_not_for_a_coin(hud, ctx, views):
     logo = views["attract_logo"]
     for now_s in (0.0, 0.8):  # on and off of the prompt's blink
@@ -379,7 +409,7 @@ def shown(hud):
     ("attract_logo", ["CloneMotion", "PRESS START", "FREE PLAY"]),
     ("attract_how_to_play", ["HOW TO PLAY", "Perfect", "Good", "OK", "Miss"]),
     ("attract_demo", ["DEMO", "SCORE"]),
-    ("attract_high_scores", ["HIGH SCORES", "first-steps", "no scores yet"]),
+    ("attract_high_scores", ["HIGH SCORES", "First Steps", "no scores yet"]),
     ("operator_menu", ["Operator menu", "Songs", "Judge strictness", "normal",
                        "Leave the operator menu"]),
     ("operator_tracker_test", ["Tracker test", "60.0 Hz", "right foot", "not seen", "0%"]),

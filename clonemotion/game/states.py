@@ -71,7 +71,7 @@ class _Screen:
 
     def action(self, cabinet: Cabinet, action: Action, now_s: float) -> str | None:
         if action is Action.COIN:
-            cabinet.say(cabinet.credits.insert_coin(now_s), now_s)
+            cabinet.messages.append(cabinet.credits.insert_coin(now_s))  # the corner shows it
         return None
 
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
@@ -109,22 +109,24 @@ class Attract(_Screen):
         self.demo: Session | None = None
         self.demo_song = None
 
-    def _screen(self, now_s: float) -> tuple[int, str, float]:
-        loop = sum(seconds for _, seconds in ATTRACT_SCREENS)
+    def _screen(self, cabinet: Cabinet, now_s: float) -> tuple[int, str, float]:
+        screens = [(screen, seconds) for screen, seconds in ATTRACT_SCREENS
+                   if cabinet.songs or screen != "demo"]  # no demo without a song to dance
+        loop = sum(seconds for _, seconds in screens)
         elapsed = (now_s - self.entered_s) % loop
         rounds = int((now_s - self.entered_s) // loop)
-        for screen, seconds in ATTRACT_SCREENS:
+        for screen, seconds in screens:
             if elapsed < seconds:
                 return rounds, screen, elapsed
             elapsed -= seconds
-        return rounds, ATTRACT_SCREENS[-1][0], elapsed
+        return rounds, screens[-1][0], elapsed
 
     def action(self, cabinet: Cabinet, action: Action, now_s: float) -> str | None:
         super().action(cabinet, action, now_s)
         return "start" if self._game_started(cabinet, action, now_s) else None
 
     def tick(self, cabinet: Cabinet, now_s: float) -> str | None:
-        _, screen, elapsed = self._screen(now_s)
+        _, screen, elapsed = self._screen(cabinet, now_s)
         if screen == "demo" and cabinet.songs:
             if self.demo is None:
                 self._start_demo(cabinet, now_s - elapsed)
@@ -159,14 +161,14 @@ class Attract(_Screen):
 
     def dance(self, cabinet: Cabinet, now_s: float) -> Dance | None:
         """The demo play while it is shown."""
-        if self.demo is None or self._screen(now_s)[1] != "demo":
+        if self.demo is None or self._screen(cabinet, now_s)[1] != "demo":
             return None
         motion, _ = cabinet.prepared(self.demo_song, self.demo_calibration)
         return Dance(self.demo_song, motion, self.demo, now_s - self.demo_started_s, 1.0,
                      self.demo_calibration, 0.0, song_length_s(self.demo_song))
 
     def view(self, cabinet: Cabinet, now_s: float) -> dict:
-        rounds, screen, elapsed = self._screen(now_s)
+        rounds, screen, elapsed = self._screen(cabinet, now_s)
         every = cabinet.config["cabinet.attract_sound_every"]
         sound = every > 0 and rounds % every == 0
         view = {**super().view(cabinet, now_s), "screen": screen, "screen_s": elapsed,
@@ -175,6 +177,7 @@ class Attract(_Screen):
         if screen == "high_scores":
             view["high_scores"] = {song.id: cabinet.credits.top_scores(song.id, 3)
                                    for song in cabinet.songs}
+            view["song_titles"] = {song.id: song.title for song in cabinet.songs}
         return view
 
 
@@ -394,7 +397,8 @@ class Results(_Screen):
                 "score": result.score, "grade": result.grade,
                 "moment_score": result.moment_score,
                 "advice": [item.text for item in result.advice],
-                "high_score_rank": cabinet.high_score_rank}
+                "high_score_rank": cabinet.high_score_rank,
+                "time_left_s": max(0.0, RESULTS_S - (now_s - self.entered_s))}
 
 
 class NameEntry(_Screen):

@@ -121,6 +121,9 @@ def _score_colour(score: float) -> Colour:
     return AMBER
 
 
+STATUS_SIZE = 18  # the status lines' text
+
+
 def _blink(now_s: float, period_s: float = 1.0, on: float = 0.65) -> bool:
     return (now_s % period_s) < on * period_s
 
@@ -159,6 +162,7 @@ class Hud:
             "results": self._results, "name_entry": self._name_entry,
             "practice_offer": self._practice_offer, "game_over": self._game_over,
             "operator": self._operator}
+        self.status_lines: list[str] = []  # this picture's (see draw)
 
     # -- the overlay's interface ------------------------------------------------------------
 
@@ -172,6 +176,10 @@ class Hud:
         self.shown = []
         self.curve_range = None
         screen = view.screen if isinstance(view.screen, Mapping) else {}
+        notices = screen.get("notices")
+        self.status_lines = [_text(line) for line in [
+            *view.status, *(notices if isinstance(notices, (list, tuple)) else ())]
+            if _text(line)]
         draw = self._screens.get(view.state, self._generic)
         try:
             draw(view)
@@ -185,8 +193,7 @@ class Hud:
             self._generic(view)
         if view.state != "operator":
             self._credits(screen)
-        notices = screen.get("notices")
-        self._status([*view.status, *(notices if isinstance(notices, (list, tuple)) else ())])
+        self._status(self.status_lines)
         self.overlay.flush()
 
     def release(self) -> None:
@@ -261,8 +268,9 @@ class Hud:
 
     def prompt(self, screen: Mapping, y: float | None = None) -> None:
         """PRESS START or INSERT COIN, blinking; with no song to play, that it is out of order
-        (no coin should go in)."""
+        (no coin should go in). Above the status lines, however many there are."""
         y = self.height - self.px(92) if y is None else y
+        y = min(y, self._status_top() - self.texts.line_height(self.size(34)) - self.px(6))
         if screen.get("no_songs") is True:
             self.put("NO SONGS: CALL THE OPERATOR", self.width / 2, y, 34, ALERT, bold=True,
                      align="centre")
@@ -289,14 +297,24 @@ class Hud:
             self.put(credits, self.width - self.px(20), self.height - self.px(14), 18, DIM,
                      align="right", anchor="bottom")
 
+    def _status_step(self) -> float:
+        return self.texts.line_height(self.size(STATUS_SIZE)) + self.px(4)
+
+    def _status_top(self) -> float:
+        """Where the status lines' box begins (the picture's bottom without any)."""
+        if not self.status_lines:
+            return float(self.height)
+        return self.height - self.px(12) - self._status_step() * len(self.status_lines) \
+            - self.px(4)
+
     def _status(self, status: Sequence[str]) -> None:
         """The host's status lines (no tracker, no sound, reduced mode) and what the cabinet
         said a moment ago (a coin counted, a song too long), on every screen."""
         lines = [_text(line) for line in status if _text(line)]
         if not lines:
             return
-        size = 18
-        step = self.texts.line_height(self.size(size)) + self.px(4)
+        size = STATUS_SIZE
+        step = self._status_step()
         width = self.width - 2 * self.px(240)
         top = self.height - self.px(12) - step * len(lines)
         widths = [self.texts.size(self.texts.fit(line, self.size(size), width),
@@ -412,7 +430,8 @@ class Hud:
                                     bold=True)
                 x += width + self.px(36)
         elif which == "high_scores":
-            self._high_scores(_mapping(screen.get("high_scores")))
+            self._high_scores(_mapping(screen.get("high_scores")),
+                              _mapping(screen.get("song_titles")))
         elif which == "demo":  # no song to dance
             self.title("DEMO", h * 0.4)
         else:  # the logo, and any attract screen this does not know
@@ -427,7 +446,7 @@ class Hud:
                 self.overlay.disc(x, h * 0.58, self.px(11), SEEN if phase < 1.0 else ACCENT)
         self.prompt(screen)
 
-    def _high_scores(self, scores: Mapping) -> None:
+    def _high_scores(self, scores: Mapping, titles: Mapping) -> None:
         w = self.width
         y0 = self.title("HIGH SCORES", self.px(50)) + self.px(24)
         songs = list(scores.items())
@@ -441,7 +460,8 @@ class Hud:
         for k, (song, entries) in enumerate(songs[:columns * rows]):
             x = self.px(60) + (k % columns) * column_w + self.px(16)
             y = y0 + (k // columns) * row_h
-            self.put(song, x, y, 26, ACCENT, bold=True, max_width=column_w - self.px(32))
+            self.put(_text(titles.get(song)) or song, x, y, 26, ACCENT, bold=True,
+                     max_width=column_w - self.px(32))
             entries = _sequence(entries)
             if not entries:
                 self.put("no scores yet", x, y + self.px(40), 22, FAINT)
@@ -621,6 +641,11 @@ class Hud:
                                max_lines=2) + self.px(6)
         if not advice:
             self.put("no advice: well danced", m, y, 20, DIM)
+        left = _number(screen.get("time_left_s"))
+        hint_y = min(h - self.px(58), self._status_top() - self.texts.line_height(self.size(18))
+                     - self.px(6))
+        self.put("START: go on" + (f"   {left:.0f}" if left is not None else ""), m, hint_y, 18,
+                 DIM)
         self._curve(view, m + left_w + self.px(48), self.px(24), w - m - left_w - self.px(48)
                     - self.px(24), h - self.px(48))
 
