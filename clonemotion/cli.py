@@ -791,7 +791,7 @@ def _replay_markers(args: argparse.Namespace, started: float) -> int:
     from clonemotion.body.bodyfile import read_body_file
     from clonemotion.errors import MarkerFileError
     from clonemotion.evaluate import EvaluationSettings
-    from clonemotion.game import PlaySetup, Session, prepare_chart
+    from clonemotion.game import PlaySetup, Session, prepare_play
     from clonemotion.game.playlog import frames_of
     from clonemotion.kinematics import Body
     from clonemotion.songs import load_song
@@ -815,7 +815,7 @@ def _replay_markers(args: argparse.Namespace, started: float) -> int:
     else:
         calibration = calibration_of_body(Body.from_stature(args.height))
     setup = PlaySetup(song.id, calibration, EvaluationSettings.from_config(args.settings))
-    chart = prepare_chart(song, calibration)
+    motion, chart = prepare_play(song, calibration)
     t_s = args.start_s + recording.t_s
     song_start, song_end = chart.reference.t_s[0], chart.reference.t_s[-1]
     dance_s = song_end - song_start
@@ -827,7 +827,7 @@ def _replay_markers(args: argparse.Namespace, started: float) -> int:
             hint=f"record the whole song: the recording lasts {t_s[-1] - t_s[0]:.1f} s, the "
             f"dance {dance_s:.1f} s" if short else "say with --start-s when in the song the "
             "recording starts")
-    session = _replay_through(args, song, calibration,
+    session = _replay_through(args, song, calibration, motion,
                               Session(chart, settings=setup.settings),
                               frames_of(t_s, recording.positions_m, recording.visible))
     _show_result(args, song, session, recording.frame_count,
@@ -837,7 +837,7 @@ def _replay_markers(args: argparse.Namespace, started: float) -> int:
 
 def _replay_play(args: argparse.Namespace, started: float) -> int:
     from clonemotion.errors import SongError
-    from clonemotion.game import Session, prepare_chart
+    from clonemotion.game import Session, prepare_play
     from clonemotion.game.playlog import read_play, song_fingerprint
     from clonemotion.songs import load_song
 
@@ -847,10 +847,11 @@ def _replay_play(args: argparse.Namespace, started: float) -> int:
         raise SongError(song.folder, f"the song has changed since the play {play.folder} was "
                         "recorded, so its result cannot be reproduced",
                         hint="replay it with the song as it was")
-    session = Session(prepare_chart(song, play.setup.calibration),
+    motion, chart = prepare_play(song, play.setup.calibration)
+    session = Session(chart,
                       settings=play.setup.settings, start_s=play.setup.start_s,
                       end_s=play.setup.end_s)
-    _replay_through(args, song, play.setup.calibration, session, play.frames)
+    _replay_through(args, song, play.setup.calibration, motion, session, play.frames)
     times = [frame.t_s for frame in play.frames]
     result = _show_result(args, song, session, len(times), times[-1] - times[0], started)
     summary = result.summary()
@@ -867,7 +868,7 @@ def _replay_play(args: argparse.Namespace, started: float) -> int:
     return 0
 
 
-def _replay_through(args: argparse.Namespace, song, calibration, session, frames):
+def _replay_through(args: argparse.Namespace, song, calibration, motion, session, frames):
     """Feed the recording to the session: as fast as the CPU allows, or filming every picture
     the cabinet shows (--frames, --video)."""
     from clonemotion.game.playlog import replay_frames
@@ -877,7 +878,6 @@ def _replay_through(args: argparse.Namespace, song, calibration, session, frames
     import math
 
     from clonemotion.game.cabinet import song_length_s
-    from clonemotion.game.session import prepare_play
     from clonemotion.game.states import Dance
     from clonemotion.render.display import offscreen
     from clonemotion.render.film import film_play
@@ -890,7 +890,6 @@ def _replay_through(args: argparse.Namespace, song, calibration, session, frames
     width, height = _film_size(args)
     if song.music_duration_s is None:  # read without its media: the film shows how long it is
         song = load_song(song.folder)
-    motion, _ = prepare_play(song, calibration)
     start_s = session.start_s if math.isfinite(session.start_s) else 0.0
     end_s = session.end_s if math.isfinite(session.end_s) else song_length_s(song)
     dance = Dance(song, motion, session, start_s, 1.0, calibration, start_s, end_s)
